@@ -1,0 +1,9 @@
+"""`frame query` command."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add the `query` command to the top-level app."""
