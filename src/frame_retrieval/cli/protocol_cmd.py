@@ -1,7 +1,61 @@
-"""`frame protocol ...` commands."""
+"""`frame protocol ...` commands: build the retrieval protocol from a world / memory root, and print its statistics."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
+from frame_retrieval.cli.common import fail, print_json
+
 app = typer.Typer(no_args_is_help=True)
+
+
+@app.command("build")
+def build(
+    out: Path = typer.Option(..., "--out", help="Directory to write the protocol files into."),
+    world: Path | None = typer.Option(None, "--world", help="A world directory (= a scene memory root)."),
+    memory: Path | None = typer.Option(None, "--memory", help="A scene memory root (same as --world)."),
+    seed: int = typer.Option(0, "--seed", help="Split seed."),
+) -> None:
+    """Build the protocol (split, training pool, pairs, query forms) from labelled scene memories."""
+    from frame_retrieval.protocol import ProtocolError, build_protocol
+
+    if world is not None and memory is not None and world != memory:
+        fail("Give either --world or --memory (they name the same thing), not two different directories.")
+    root = world if world is not None else memory
+    if root is None:
+        fail("Missing the scene memories: pass --world DIR (a world built by `frame world build`) or --memory DIR.")
+    try:
+        path = build_protocol(root, out, seed=seed)
+    except (ProtocolError, FileNotFoundError) as e:
+        fail(str(e))
+    from frame_retrieval.protocol import Protocol
+
+    p = Protocol.load(path)
+    c = p.meta["counts"]
+    typer.echo(
+        f"Protocol written to {path}: scenes {c['scenes']['train']}/{c['scenes']['val']}/{c['scenes']['test']}, "
+        f"{c['query_scene_pairs']['val']} val pairs, {c['query_scene_pairs']['test']} test pairs, "
+        f"{c['combinations']['train']} training units; the training pool drops {c['train_pool_removed_objects']} "
+        f"train objects of {c['objects']['train']}."
+    )
+
+
+@app.command("stats")
+def stats(
+    protocol: Path = typer.Option(..., "--protocol", help="A protocol directory written by `frame protocol build`."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object (figures under 'rows')."),
+) -> None:
+    """Print the analogues of the paper's tables 1 and 2, each beside the paper's figure."""
+    from frame_retrieval.protocol import Protocol, ProtocolError, protocol_stats, render_stats_text
+
+    try:
+        p = Protocol.load(protocol)
+    except ProtocolError as e:
+        fail(str(e))
+    s = protocol_stats(p)
+    if as_json:
+        print_json(s)
+    else:
+        typer.echo(render_stats_text(s))

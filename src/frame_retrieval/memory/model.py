@@ -10,6 +10,7 @@ Attribute labels are three-valued: an attribute absent from ``ObjectNode.labels`
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -123,6 +124,97 @@ class Scene:
         """(relation, other object id) pairs for edges whose subject is ``object_id``, in stored order."""
         out = [(e.relation, e.object) for e in self.edges if e.subject == object_id]
         return out if limit is None else out[:limit]
+
+    # ------------------------------------------------------------------ incremental editing
+    def add_objects(self, nodes: Sequence[ObjectNode], rows: Mapping[str, np.ndarray]) -> range:
+        """Append ``nodes`` and their array rows, in place.
+
+        Args:
+            nodes: the new objects, appended after the existing ones in the given order.
+            rows: array name -> ``[len(nodes), d]`` rows for the new objects. Every array the scene already has
+                (``"cache.*"`` arrays included) must be given, with the same number of columns ``d``; the rows are
+                cast to the existing array's dtype. A name the scene does not have yet is only allowed while the
+                scene has no objects (otherwise the existing objects would have no row in it).
+
+        Returns:
+            The row indices of the new objects (``range(old_n, old_n + len(nodes))``).
+
+        Raises:
+            ValueError: a duplicate or clashing object id, a missing/extra array, or a wrong row shape. The scene is
+                unchanged when this is raised. Rooms and edges are not checked here; the store validates them on save.
+        """
+        nodes = list(nodes)
+        existing = set(self.object_ids)
+        new_ids = [n.object_id for n in nodes]
+        seen: set[str] = set()
+        for oid in new_ids:
+            if oid in existing:
+                raise ValueError(
+                    f"Scene {self.scene_id!r}: object id {oid!r} is already in the scene; object ids must be unique (use a new id, or remove_objects first)."
+                )
+            if oid in seen:
+                raise ValueError(
+                    f"Scene {self.scene_id!r}: object id {oid!r} appears twice among the new objects; object ids must be unique."
+                )
+            seen.add(oid)
+        missing = sorted(set(self.arrays) - set(rows))
+        if missing:
+            raise ValueError(
+                f"Scene {self.scene_id!r}: add_objects got no rows for array(s) {missing}; every existing array needs "
+                f"one row per new object (pass rows={{name: [{len(nodes)}, d] array}} for each of {sorted(self.arrays)})."
+            )
+        extra = sorted(set(rows) - set(self.arrays))
+        if extra and self.n_objects > 0:
+            raise ValueError(
+                f"Scene {self.scene_id!r}: add_objects got rows for array(s) {extra} that the scene does not have; the "
+                f"{self.n_objects} existing objects would have no rows in them. Add the array to the whole scene first "
+                f"(scene.arrays[name] = [n_objects, d] array)."
+            )
+        new_arrays: dict[str, np.ndarray] = {}
+        for name, block in rows.items():
+            block = np.asarray(block)
+            if block.ndim != 2 or block.shape[0] != len(nodes):
+                raise ValueError(
+                    f"Scene {self.scene_id!r}: rows for array {name!r} have shape {block.shape}; expected "
+                    f"[{len(nodes)}, d] (one row per new object)."
+                )
+            if name in self.arrays:
+                old = self.arrays[name]
+                if old.ndim != 2 or block.shape[1] != old.shape[1]:
+                    raise ValueError(
+                        f"Scene {self.scene_id!r}: rows for array {name!r} have {block.shape[1]} columns; the array "
+                        f"has shape {old.shape}, so the rows need shape [{len(nodes)}, {old.shape[1] if old.ndim == 2 else '?'}]."
+                    )
+                new_arrays[name] = np.concatenate([old, block.astype(old.dtype, copy=False)], axis=0)
+            else:
+                new_arrays[name] = np.ascontiguousarray(block, dtype=np.float32)
+        start = self.n_objects
+        self.objects.extend(nodes)
+        self.arrays.update(new_arrays)
+        return range(start, self.n_objects)
+
+    def remove_objects(self, ids: Iterable[str]) -> np.ndarray:
+        """Drop the objects ``ids``, their rows in every array and every edge that touches them, in place.
+
+        Args:
+            ids: object ids to remove (order and repeats do not matter).
+
+        Returns:
+            ``[n_kept]`` int64: the old row indices of the objects that remain, in order (so any external
+            ``[n_objects, ...]`` array ``X`` follows with ``X[kept]``).
+
+        Raises:
+            KeyError: an id is not in the scene (nothing is removed then).
+        """
+        drop = set(ids)
+        unknown = sorted(drop - set(self.object_ids))
+        if unknown:
+            raise KeyError(f"Scene {self.scene_id!r} has no object(s) {unknown}; nothing was removed.")
+        kept = np.array([i for i, o in enumerate(self.objects) if o.object_id not in drop], dtype=np.int64)
+        self.objects = [self.objects[i] for i in kept]
+        self.arrays = {name: np.ascontiguousarray(arr[kept]) for name, arr in self.arrays.items()}
+        self.edges = [e for e in self.edges if e.subject not in drop and e.object not in drop]
+        return kept
 
 
 __all__ = ["ATTRIBUTES", "Edge", "ObjectNode", "Room", "Scene"]

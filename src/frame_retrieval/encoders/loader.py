@@ -1,0 +1,56 @@
+"""Turn a text-encoder spec (a CLI ``--text-encoder`` value or a config entry) into a :class:`TextEncoder`."""
+
+from __future__ import annotations
+
+import logging
+import re
+from pathlib import Path
+
+from frame_retrieval.encoders.base import EncoderError, HashingTextEncoder, TextEncoder
+
+logger = logging.getLogger(__name__)
+
+ALLOWED_SPECS = (
+    "None or 'minilm' (the bundled all-MiniLM-L6-v2, 384-d)",
+    "a path to a local sentence-transformers model folder, e.g. /models/bge-large-en-v1.5 (must exist)",
+    "'hashing:DIM' (a numpy-only bag-of-words encoder for tests and smoke runs)",
+)
+
+_HASHING = re.compile(r"^hashing:(\d+)$")
+
+
+def _looks_like_path(spec: str) -> bool:
+    return spec.startswith(("/", "./", "../", "~")) or "/" in spec or "\\" in spec or Path(spec).exists()
+
+
+def load_text_encoder(spec: str | Path | None = None) -> TextEncoder:
+    """The text encoder named by ``spec``.
+
+    Args:
+        spec: ``None`` or ``"minilm"`` -> the bundled :class:`MiniLMEncoder`; a path -> a
+            :class:`SentenceTransformerEncoder` on that folder (e.g. BGE-large-en-v1.5); ``"hashing:DIM"`` ->
+            :class:`HashingTextEncoder` (tests only).
+
+    Raises:
+        EncoderError: an unknown spec (the message lists the allowed forms) or a bad model path.
+    """
+    if spec is None or (isinstance(spec, str) and spec.strip().lower() in {"", "minilm", "default"}):
+        from frame_retrieval.encoders.sentence import MiniLMEncoder
+
+        return MiniLMEncoder()
+    if isinstance(spec, Path):
+        spec = str(spec)
+    if not isinstance(spec, str):
+        raise EncoderError(f"A text-encoder spec must be a string or a path, got {type(spec).__name__}.")
+    m = _HASHING.match(spec.strip())
+    if m:
+        return HashingTextEncoder(int(m.group(1)))
+    if _looks_like_path(spec):
+        from frame_retrieval.encoders.sentence import SentenceTransformerEncoder
+
+        return SentenceTransformerEncoder(spec)
+    allowed = "; ".join(ALLOWED_SPECS)
+    raise EncoderError(
+        f"Unknown text encoder '{spec}'. Allowed: {allowed}. Hub model ids are not fetched (everything runs "
+        "offline): download the model on a machine with internet and pass --text-encoder /path/to/folder."
+    )

@@ -1,0 +1,294 @@
+"""A trained set of attribute probes: stacked weights, numpy inference, safetensors + JSON manifest on disk.
+
+The probes of ``A`` attributes are stored stacked (appendix A: input -> 256 -> 128 -> 1, ReLU; dropout only at
+training time):
+
+- ``W1`` ``[A, d, h1]``, ``b1`` ``[A, h1]``
+- ``W2`` ``[A, h1, h2]``, ``b2`` ``[A, h2]``
+- ``W3`` ``[A, h2, 1]``, ``b3`` ``[A, 1]``
+
+Inference (:meth:`ProbeSet.predict`) is pure numpy: no torch import on the query path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from frame_retrieval.probes.config import ProbeConfig
+from frame_retrieval.probes.inputs import check_input_kind
+from frame_retrieval.vocab import ATTRIBUTE_INDEX, ATTRIBUTES
+
+logger = logging.getLogger(__name__)
+
+WEIGHTS_FILE = "probes.safetensors"
+MANIFEST_FILE = "manifest.json"
+REPORT_FILE = "report.json"
+FORMAT_VERSION = 1
+_PARAM_NAMES = ("W1", "b1", "W2", "b2", "W3", "b3")
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    """Numerically stable logistic function, float32."""
+    out = np.empty_like(x, dtype=np.float32)
+    pos = x >= 0
+    out[pos] = 1.0 / (1.0 + np.exp(-x[pos]))
+    ex = np.exp(x[~pos])
+    out[~pos] = ex / (1.0 + ex)
+    return out
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write ``obj`` as indented JSON to ``path`` via a temp file and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(obj, f, indent=2, sort_keys=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass
+class ProbeSet:
+    """Trained probes for ``A`` attributes over one input kind.
+
+    Attributes:
+        attributes: the probed attributes, in column order of :meth:`predict`.
+        input_kind: ``"vis"``, ``"vt"`` or ``"t"`` (see :mod:`frame_retrieval.probes.inputs`).
+        params: ``W1`` ``[A, d, h1]``, ``b1`` ``[A, h1]``, ``W2`` ``[A, h1, h2]``, ``b2`` ``[A, h2]``,
+            ``W3`` ``[A, h2, 1]``, ``b3`` ``[A, 1]`` (float32).
+        config: the training configuration.
+        counts: attribute -> ``{"n_pos": N+, "n_neg": N-}`` over the training objects (unknown labels excluded).
+        skipped: attributes without a probe -> reason (e.g. fewer than 30 positives).
+        encoders: encoder ids of the input arrays (e.g. ``{"visual": ..., "text": ...}``).
+        data_hash: sha256 of the training inputs and labels.
+        extra: free-form JSON-serialisable provenance (protocol dir, scenes, ...).
+    """
+
+    attributes: list[str]
+    input_kind: str
+    params: dict[str, np.ndarray]
+    config: ProbeConfig = field(default_factory=ProbeConfig)
+    counts: dict[str, dict[str, int]] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
+    encoders: dict[str, str] = field(default_factory=dict)
+    data_hash: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_input_kind(self.input_kind)
+        for a in self.attributes:
+            if a not in ATTRIBUTE_INDEX:
+                raise ValueError(f"ProbeSet attribute {a!r} is not in the vocabulary (see frame_retrieval.vocab).")
+        if len(set(self.attributes)) != len(self.attributes):
+            raise ValueError("ProbeSet attributes must be unique.")
+        missing = [k for k in _PARAM_NAMES if k not in self.params]
+        if missing:
+            raise ValueError(f"ProbeSet params miss {missing}; expected {list(_PARAM_NAMES)}.")
+        self.params = {k: np.ascontiguousarray(self.params[k], dtype=np.float32) for k in _PARAM_NAMES}
+        a = len(self.attributes)
+        w1, w2, w3 = self.params["W1"], self.params["W2"], self.params["W3"]
+        if w1.ndim != 3 or w1.shape[0] != a:
+            raise ValueError(f"W1 must be [A={a}, d, h1]; got shape {w1.shape}.")
+        if w2.ndim != 3 or w3.ndim != 3:
+            raise ValueError(f"W2 and W3 must be 3-d ([A, h1, h2] and [A, h2, 1]); got {w2.shape} and {w3.shape}.")
+        h1, h2 = w1.shape[2], w2.shape[2]
+        expected = {"b1": (a, h1), "W2": (a, h1, h2), "b2": (a, h2), "W3": (a, h2, 1), "b3": (a, 1)}
+        for k, shp in expected.items():
+            if self.params[k].shape != shp:
+                raise ValueError(f"Probe parameter {k} must have shape {shp}; got {self.params[k].shape}.")
+        self._column = {att: i for i, att in enumerate(self.attributes)}
+        self._hash: str | None = None
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def input_dim(self) -> int:
+        """Input dimension ``d``."""
+        return int(self.params["W1"].shape[1])
+
+    @property
+    def n_attributes(self) -> int:
+        return len(self.attributes)
+
+    def column(self, attribute: str) -> int:
+        """Column of ``attribute`` in :meth:`predict`; KeyError when it has no probe."""
+        if attribute not in self._column:
+            raise KeyError(f"No probe for attribute {attribute!r} (probed: {len(self.attributes)} attributes).")
+        return self._column[attribute]
+
+    def manifest(self) -> dict[str, Any]:
+        """The JSON manifest (without the hash)."""
+        return {
+            "format": "frame-probes",
+            "format_version": FORMAT_VERSION,
+            "vocabulary": list(ATTRIBUTES),
+            "attributes": list(self.attributes),
+            "input_kind": self.input_kind,
+            "input_dim": self.input_dim,
+            "hidden": [int(self.params["W1"].shape[2]), int(self.params["W2"].shape[2])],
+            "encoders": dict(self.encoders),
+            "config": self.config.to_dict(),
+            "data_hash": self.data_hash,
+            "counts": {a: dict(self.counts.get(a, {})) for a in self.attributes},
+            "skipped": dict(self.skipped),
+            "extra": self.extra,
+        }
+
+    @property
+    def hash(self) -> str:
+        """sha256 (hex) over the weights (name, shape, bytes) and the canonical manifest."""
+        if self._hash is None:
+            h = hashlib.sha256()
+            h.update(json.dumps(self.manifest(), sort_keys=True, separators=(",", ":")).encode())
+            for k in _PARAM_NAMES:
+                arr = self.params[k]
+                h.update(f"{k}:{arr.dtype.str}:{arr.shape}".encode())
+                h.update(arr.tobytes())
+            self._hash = h.hexdigest()
+        return self._hash
+
+    # ------------------------------------------------------------------ inference
+    def subset(self, attributes: Sequence[str]) -> ProbeSet:
+        """A ProbeSet with only ``attributes`` (in the given order); used for lazy evaluation."""
+        idx = [self.column(a) for a in attributes]
+        params = {k: v[idx] for k, v in self.params.items()}
+        return ProbeSet(
+            attributes=list(attributes),
+            input_kind=self.input_kind,
+            params=params,
+            config=self.config,
+            counts={a: self.counts[a] for a in attributes if a in self.counts},
+            encoders=self.encoders,
+            data_hash=self.data_hash,
+            extra=self.extra,
+        )
+
+    def logits(self, X: np.ndarray, attributes: Sequence[str] | None = None) -> np.ndarray:
+        """Probe logits ``[n, k]`` for inputs ``X`` ``[n, d]`` (``k`` = len(attributes) or all probes)."""
+        X = np.asarray(X, dtype=np.float32)
+        if X.ndim != 2 or X.shape[1] != self.input_dim:
+            raise ValueError(
+                f"Probe input must be [n, {self.input_dim}] ({self.input_kind!r}); got shape {X.shape}. "
+                f"Check that the memory's arrays match the probes' input kind and encoder."
+            )
+        p = self.params
+        if attributes is None:
+            w1, b1, w2, b2, w3, b3 = (p[k] for k in _PARAM_NAMES)
+        else:
+            idx = np.array([self.column(a) for a in attributes], dtype=np.int64)
+            w1, b1, w2, b2, w3, b3 = (p[k][idx] for k in _PARAM_NAMES)
+        k, d, h1 = w1.shape
+        n = X.shape[0]
+        if n == 0 or k == 0:
+            return np.zeros((n, k), dtype=np.float32)
+        # layer 1 as one GEMM: [n, d] @ [d, k*h1]
+        w1cat = np.ascontiguousarray(w1.transpose(1, 0, 2)).reshape(d, k * h1)
+        h = (X @ w1cat).reshape(n, k, h1).transpose(1, 0, 2) + b1[:, None, :]  # [k, n, h1]
+        np.maximum(h, 0.0, out=h)
+        h = np.matmul(h, w2) + b2[:, None, :]  # [k, n, h2]
+        np.maximum(h, 0.0, out=h)
+        z = np.matmul(h, w3)[:, :, 0] + b3  # [k, n]
+        return np.ascontiguousarray(z.T, dtype=np.float32)
+
+    def predict(self, X: np.ndarray, attributes: Sequence[str] | None = None) -> np.ndarray:
+        """Sigmoid scores ``s_a(o)`` ``[n, k]`` float32 in [0, 1], pure numpy.
+
+        Args:
+            X: ``[n, input_dim]`` probe inputs (see :func:`frame_retrieval.probes.inputs.build_inputs`).
+            attributes: evaluate only these probes (lazy mode), in this column order; default all.
+        """
+        return _sigmoid(self.logits(X, attributes))
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, directory: str | os.PathLike[str]) -> Path:
+        """Write ``probes.safetensors`` and ``manifest.json`` into ``directory`` (atomically); returns the dir."""
+        from safetensors.numpy import save_file
+
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{WEIGHTS_FILE}.", suffix=".tmp")
+        os.close(fd)
+        try:
+            save_file(dict(self.params), tmp, metadata={"format": "frame-probes", "hash": self.hash})
+            os.replace(tmp, out / WEIGHTS_FILE)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        manifest = self.manifest()
+        manifest["hash"] = self.hash
+        write_json_atomic(out / MANIFEST_FILE, manifest)
+        logger.info("saved %d probes (%s, d=%d) to %s", self.n_attributes, self.input_kind, self.input_dim, out)
+        return out
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike[str]) -> ProbeSet:
+        """Load a probe set written by :meth:`save`; fails clearly on missing files, bad manifests or a hash mismatch."""
+        from safetensors.numpy import load_file
+
+        d = Path(directory)
+        if not d.is_dir():
+            raise FileNotFoundError(f"Probe directory {str(d)!r} does not exist. Train probes with: frame probes train ...")
+        mpath, wpath = d / MANIFEST_FILE, d / WEIGHTS_FILE
+        for p in (mpath, wpath):
+            if not p.is_file():
+                raise FileNotFoundError(
+                    f"{str(d)!r} is not a probe directory: {p.name} is missing (expected {MANIFEST_FILE} and {WEIGHTS_FILE})."
+                )
+        try:
+            m = json.loads(mpath.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{mpath} is not valid JSON: {e}") from None
+        if not isinstance(m, dict) or m.get("format") != "frame-probes":
+            raise ValueError(f"{mpath} is not a frame probe manifest (missing 'format': 'frame-probes').")
+        if m.get("format_version") != FORMAT_VERSION:
+            raise ValueError(f"{mpath}: unsupported format_version {m.get('format_version')!r}; this code reads {FORMAT_VERSION}.")
+        required = ("attributes", "input_kind", "input_dim", "config", "hash")
+        missing = [k for k in required if k not in m]
+        if missing:
+            raise ValueError(f"{mpath} lacks field(s) {missing}.")
+        if list(m.get("vocabulary", [])) != list(ATTRIBUTES):
+            raise ValueError(f"{mpath}: the probes were trained on a different attribute vocabulary than this code's.")
+        params = load_file(str(wpath))
+        extra_keys = sorted(set(params) - set(_PARAM_NAMES))
+        if extra_keys:
+            raise ValueError(f"{wpath} holds unexpected tensors {extra_keys}; expected {list(_PARAM_NAMES)}.")
+        ps = cls(
+            attributes=list(m["attributes"]),
+            input_kind=m["input_kind"],
+            params=params,
+            config=ProbeConfig.from_dict(m["config"]),
+            counts={a: {k: int(v) for k, v in c.items()} for a, c in m.get("counts", {}).items()},
+            skipped=dict(m.get("skipped", {})),
+            encoders=dict(m.get("encoders", {})),
+            data_hash=str(m.get("data_hash", "")),
+            extra=dict(m.get("extra", {})),
+        )
+        if ps.input_dim != int(m["input_dim"]):
+            raise ValueError(f"{mpath}: input_dim {m['input_dim']} disagrees with the weights ({ps.input_dim}).")
+        if ps.hash != m["hash"]:
+            raise ValueError(
+                f"{d}: the probe files do not match their manifest hash (stored {str(m['hash'])[:12]}..., "
+                f"computed {ps.hash[:12]}...). The files were modified or mixed; retrain or restore them."
+            )
+        return ps
+
+    def load_report(self, directory: str | os.PathLike[str]) -> dict[str, Any] | None:
+        """The validation report saved beside the probes (``report.json``), or None."""
+        p = Path(directory) / REPORT_FILE
+        if not p.is_file():
+            return None
+        rep: dict[str, Any] = json.loads(p.read_text(encoding="utf-8"))
+        return rep

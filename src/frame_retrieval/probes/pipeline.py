@@ -1,0 +1,165 @@
+"""Probe training and caching on stored data: a protocol's training pool and validation scenes, a memory root."""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from frame_retrieval.probes.config import ProbeConfig
+from frame_retrieval.probes.inputs import build_inputs, check_input_kind
+from frame_retrieval.probes.model import REPORT_FILE, ProbeSet, write_json_atomic
+
+logger = logging.getLogger(__name__)
+
+
+def _encoders_of(meta: Mapping[str, Any]) -> dict[str, str]:
+    """Encoder ids recorded in a scene's meta (``meta["encoders"]`` and any ``*_encoder`` key)."""
+    out: dict[str, str] = {}
+    enc = meta.get("encoders")
+    if isinstance(enc, dict):
+        out.update({str(k): str(v) for k, v in enc.items()})
+    for k, v in meta.items():
+        if k.endswith("_encoder") and isinstance(v, str):
+            out[k[: -len("_encoder")]] = v
+    return out
+
+
+def collect_inputs(
+    store: Any, scene_ids: Sequence[str], kind: str, object_ids: Mapping[str, Sequence[str]] | None = None, progress: bool = False
+) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
+    """Stack probe inputs and labels over scenes.
+
+    Args:
+        store: a :class:`frame_retrieval.memory.store.MemoryStore`.
+        scene_ids: scenes to read.
+        kind: probe input kind.
+        object_ids: scene id -> the object ids to keep (e.g. the asset-disjoint training pool); default all objects.
+    Returns:
+        (X ``[n, d]`` float32, Y ``[n, 47]`` int8, encoder ids).
+    """
+    from tqdm.auto import tqdm
+
+    import sys
+
+    xs: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    encoders: dict[str, str] = {}
+    for sid in tqdm(list(scene_ids), desc="loading scenes", disable=not (progress and sys.stderr.isatty()), leave=False):
+        scene = store.load(sid)
+        X = build_inputs(scene, kind)
+        Y = scene.label_matrix()
+        if object_ids is not None:
+            want = set(object_ids.get(sid, ()))
+            rows = [i for i, oid in enumerate(scene.object_ids) if oid in want]
+            X, Y = X[rows], Y[rows]
+        xs.append(X)
+        ys.append(Y)
+        encoders = encoders or _encoders_of(scene.meta)
+    if not xs:
+        raise ValueError("No scenes to read probe inputs from.")
+    return np.concatenate(xs), np.concatenate(ys), encoders
+
+
+def _memory_root(protocol: Any, protocol_dir: Path, memory: str | os.PathLike[str] | None) -> Path:
+    if memory is not None:
+        return Path(memory)
+    root = protocol.memory_root
+    if root is None:
+        raise ValueError(f"The protocol in {protocol_dir} records no memory root; pass the memory directory explicitly (--memory DIR).")
+    root = Path(root)
+    if not root.is_absolute() and not root.exists() and (protocol_dir / root).exists():
+        root = protocol_dir / root
+    return root
+
+
+def train_from_protocol(
+    protocol_dir: str | os.PathLike[str],
+    input_kind: str,
+    out: str | os.PathLike[str],
+    config: ProbeConfig | None = None,
+    progress: bool = False,
+    memory: str | os.PathLike[str] | None = None,
+) -> tuple[ProbeSet, dict[str, Any]]:
+    """Train probes on a protocol's asset-disjoint training pool, report validation AP, save both into ``out``.
+
+    Writes ``out/probes.safetensors``, ``out/manifest.json`` and ``out/report.json`` (the validation report,
+    :func:`frame_retrieval.probes.report.probe_report` on the protocol's validation scenes).
+
+    Returns:
+        (the probes, the report dict).
+    """
+    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.probes.report import probe_report
+    from frame_retrieval.probes.train import train_probes
+    from frame_retrieval.protocol.model import Protocol
+
+    check_input_kind(input_kind)
+    cfg = config or ProbeConfig()
+    pdir = Path(protocol_dir)
+    protocol = Protocol.load(pdir)
+    root = _memory_root(protocol, pdir, memory)
+    store = MemoryStore(root)
+    pool = protocol.train_pool
+    splits = protocol.splits
+    train_ids = [s for s in splits["train"] if s in pool]
+    X, Y, encoders = collect_inputs(store, train_ids, input_kind, pool, progress)
+    logger.info("training pool: %d objects from %d scenes, input %s d=%d", X.shape[0], len(train_ids), input_kind, X.shape[1])
+    t0 = time.perf_counter()
+    probes = train_probes(
+        X,
+        Y,
+        cfg,
+        progress=progress,
+        input_kind=input_kind,
+        encoders=encoders,
+        extra={
+            "protocol": str(pdir.resolve()),
+            "memory_root": str(root.resolve()),
+            "memory_hash": protocol.memory_hash,
+            "n_train_objects": int(X.shape[0]),
+            "n_train_scenes": len(train_ids),
+        },
+    )
+    train_s = time.perf_counter() - t0
+    X_val, Y_val, _ = collect_inputs(store, splits["val"], input_kind, None, progress)
+    report = probe_report(probes, X_val, Y_val)
+    report["train_seconds"] = round(train_s, 2)
+    report["n_train_objects"] = int(X.shape[0])
+    report["synthetic"] = bool(protocol.synthetic)
+    probes.save(out)
+    write_json_atomic(Path(out) / REPORT_FILE, report)
+    return probes, report
+
+
+def cache_memory(
+    memory: str | os.PathLike[str], probes_dir: str | os.PathLike[str], scene_ids: Sequence[str] | None = None, progress: bool = False
+) -> dict[str, int]:
+    """Eager ingestion: compute (or update) every scene's score cache for the probes and save the scenes.
+
+    Returns ``{"scenes": n, "objects": n, "computed": scenes whose cache was not already valid}``.
+    """
+    from tqdm.auto import tqdm
+
+    import sys
+
+    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.probes.cache import cache_status, ensure_cache
+
+    probes = ProbeSet.load(probes_dir)
+    store = MemoryStore(memory)
+    ids = list(scene_ids) if scene_ids is not None else store.scene_ids()
+    n_obj = n_comp = 0
+    for sid in tqdm(ids, desc="caching scores", disable=not (progress and sys.stderr.isatty())):
+        scene = store.load(sid)
+        if cache_status(scene, probes) != "valid":
+            ensure_cache(scene, probes)
+            store.save(scene)
+            n_comp += 1
+        n_obj += scene.n_objects
+    return {"scenes": len(ids), "objects": n_obj, "computed": n_comp}

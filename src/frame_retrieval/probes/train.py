@@ -1,0 +1,361 @@
+"""Probe training in torch: all attributes in one batched model, and a plain per-attribute reference loop.
+
+Each attribute's probe behaves exactly like an independently trained one (appendix A: the probes are independent):
+
+- **init**: attribute ``a`` draws its weights from its own generator, seeded by ``attribute_seed(seed, a)``
+  (a sha256 of the base seed and the attribute name), in the order W1, b1, W2, b2, W3, b3, with PyTorch's
+  ``nn.Linear`` default distribution U(-1/sqrt(fan_in), 1/sqrt(fan_in));
+- **dropout**: the same per-attribute generator then draws the dropout masks, layer 1 then layer 2 for every
+  minibatch, in both code paths (inverted dropout: keep with probability 1-p, scale by 1/(1-p));
+- **minibatches**: one data generator seeded by ``seed`` draws one permutation per epoch, shared by every attribute
+  (an independent probe trained with the same seed sees the same batches); the last partial batch is kept;
+- **loss**: BCE with logits with the attribute's own ``pos_weight = N_neg / N_pos``, averaged over the batch rows whose
+  label for that attribute is known (-1 = unknown is masked out); the batched model sums these per-attribute means, so
+  no gradient couples two attributes;
+- **optimiser**: Adam (lr, L2 weight decay) and cosine annealing (T_max = epochs, stepped per epoch) act per parameter
+  element, so one optimiser over the stacked tensors equals one optimiser per attribute.
+
+Only matmul summation order differs between the two paths, so scores agree to float tolerance
+(``scripts/bench_probes.py`` measures it; ``tests/test_probes.py`` checks it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from frame_retrieval.probes.config import ProbeConfig
+from frame_retrieval.probes.model import ProbeSet
+from frame_retrieval.vocab import ATTRIBUTES, N_ATTRIBUTES
+
+if TYPE_CHECKING:
+    import torch
+
+logger = logging.getLogger(__name__)
+
+_INSTALL_HINT = "Probe training needs PyTorch. Install it with: pip install 'frame-retrieval[train]'"
+
+
+def _torch() -> Any:
+    try:
+        import torch
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError(_INSTALL_HINT) from e
+    return torch
+
+
+def attribute_seed(seed: int, attribute: str) -> int:
+    """The seed of attribute ``attribute``'s own random stream (init and dropout), derived from ``seed``."""
+    digest = hashlib.sha256(f"frame-probe:{seed}:{attribute}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") & (2**63 - 1)
+
+
+def data_hash(X: np.ndarray, Y: np.ndarray) -> str:
+    """sha256 (hex) of the training inputs ``[n, d]`` float32 and labels ``[n, 47]`` int8."""
+    h = hashlib.sha256()
+    for arr in (np.ascontiguousarray(X, dtype=np.float32), np.ascontiguousarray(Y, dtype=np.int8)):
+        h.update(f"{arr.dtype.str}:{arr.shape}".encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()
+
+
+def label_counts(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Known positives and negatives per column of ``Y`` ``[n, k]`` (1/0/-1): two ``[k]`` int arrays."""
+    return (Y == 1).sum(axis=0).astype(np.int64), (Y == 0).sum(axis=0).astype(np.int64)
+
+
+def eligible_attributes(
+    Y: np.ndarray, min_positives: int, attributes: Sequence[str] = ATTRIBUTES
+) -> tuple[list[str], dict[str, dict[str, int]], dict[str, str]]:
+    """Apply the inclusion rule: >= ``min_positives`` known positives (and >= 1 known negative).
+
+    Returns (eligible attributes in vocabulary order, counts for every attribute, skipped attribute -> reason).
+    """
+    n_pos, n_neg = label_counts(Y)
+    eligible: list[str] = []
+    counts: dict[str, dict[str, int]] = {}
+    skipped: dict[str, str] = {}
+    for j, a in enumerate(attributes):
+        counts[a] = {"n_pos": int(n_pos[j]), "n_neg": int(n_neg[j])}
+        if n_pos[j] < min_positives:
+            skipped[a] = f"{int(n_pos[j])} positive training objects < {min_positives}"
+        elif n_neg[j] < 1:
+            skipped[a] = "no known negative training object"
+        else:
+            eligible.append(a)
+    return eligible, counts, skipped
+
+
+def _check_xy(X: np.ndarray, Y: np.ndarray, n_cols: int | None) -> tuple[np.ndarray, np.ndarray]:
+    X = np.asarray(X)
+    Y = np.asarray(Y)
+    if X.ndim != 2 or X.shape[0] < 1:
+        raise ValueError(f"X must be [n, d] with n >= 1; got shape {X.shape}.")
+    if not np.isfinite(X).all():
+        raise ValueError("X contains NaN or inf; clean the embeddings before training probes.")
+    if Y.shape[0] != X.shape[0] or (n_cols is not None and (Y.ndim != 2 or Y.shape[1] != n_cols)):
+        want = f"[{X.shape[0]}, {n_cols}]" if n_cols is not None else f"[{X.shape[0]}]"
+        raise ValueError(f"Y must be {want} int8 labels (1/0/-1 unknown); got shape {Y.shape}.")
+    bad = ~np.isin(Y, (-1, 0, 1))
+    if bad.any():
+        raise ValueError(f"Y may only hold 1 (positive), 0 (negative) and -1 (unknown); found {np.unique(Y[bad])[:5]}.")
+    return np.ascontiguousarray(X, dtype=np.float32), np.ascontiguousarray(Y, dtype=np.int8)
+
+
+def _init_params(d: int, h1: int, h2: int, gen: torch.Generator) -> list[torch.Tensor]:
+    """One probe's (W1 [d,h1], b1 [h1], W2 [h1,h2], b2 [h2], W3 [h2,1], b3 [1]) from ``gen``: nn.Linear's default law."""
+    torch = _torch()
+    out = []
+    for fan_in, fan_out in ((d, h1), (h1, h2), (h2, 1)):
+        bound = 1.0 / float(np.sqrt(fan_in))
+        out.append((torch.rand(fan_in, fan_out, generator=gen) * 2 - 1) * bound)
+        out.append((torch.rand(fan_out, generator=gen) * 2 - 1) * bound)
+    return out
+
+
+def _dropout_mask(shape: tuple[int, ...], p: float, gen: torch.Generator) -> torch.Tensor:
+    """Inverted-dropout multiplier ``shape``: 0 with probability p, else 1/(1-p)."""
+    torch = _torch()
+    return (torch.rand(*shape, generator=gen) >= p).to(torch.float32) * (1.0 / (1.0 - p))
+
+
+def _progress(total: int, enabled: bool, desc: str) -> Any:
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, disable=not (enabled and sys.stderr.isatty()), leave=False)
+
+
+def train_probes(
+    X: np.ndarray,
+    Y: np.ndarray,
+    config: ProbeConfig | None = None,
+    progress: bool = False,
+    *,
+    input_kind: str = "vis",
+    encoders: dict[str, str] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> ProbeSet:
+    """Train one probe per eligible attribute, all in one batched model.
+
+    Args:
+        X: ``[n, d]`` float32 training inputs (one row per training object).
+        Y: ``[n, 47]`` int8 labels in vocabulary order: 1 positive, 0 negative, -1 unknown (masked out of the loss).
+        config: hyper-parameters (default: the paper's).
+        progress: show a progress bar over epochs (only on a terminal).
+        input_kind: the input kind recorded in the manifest (``"vis"``, ``"vt"``, ``"t"``).
+        encoders: encoder ids of the inputs, recorded in the manifest.
+        extra: provenance recorded in the manifest.
+
+    Returns:
+        A :class:`ProbeSet` over the attributes with >= ``config.min_positives`` known positives.
+    """
+    torch = _torch()
+    import torch.nn.functional as F
+
+    cfg = config or ProbeConfig()
+    X, Y = _check_xy(X, Y, N_ATTRIBUTES)
+    attrs, counts, skipped = eligible_attributes(Y, cfg.min_positives)
+    for a, why in skipped.items():
+        logger.info("no probe for %s: %s", a, why)
+    if not attrs:
+        raise ValueError(
+            f"No attribute has >= {cfg.min_positives} positive training objects; nothing to train "
+            f"(lower min_positives or use more training scenes)."
+        )
+    cols = [ATTRIBUTES.index(a) for a in attrs]
+    n, d = X.shape
+    h1, h2 = cfg.hidden
+    p1, p2 = cfg.dropout
+    n_a = len(attrs)
+
+    Yk = Y[:, cols]
+    y_t = torch.from_numpy((Yk == 1).astype(np.float32).T.copy())  # [A, n]
+    m_t = torch.from_numpy((Yk != -1).astype(np.float32).T.copy())  # [A, n]
+    n_pos = np.array([counts[a]["n_pos"] for a in attrs], dtype=np.float64)
+    n_neg = np.array([counts[a]["n_neg"] for a in attrs], dtype=np.float64)
+    pos_weight = torch.from_numpy((n_neg / n_pos).astype(np.float32))[:, None]  # [A, 1]
+    X_t = torch.from_numpy(X)
+
+    gens = [torch.Generator().manual_seed(attribute_seed(cfg.seed, a)) for a in attrs]
+    per = [_init_params(d, h1, h2, g) for g in gens]
+    params = [torch.stack([pa[i] for pa in per]).requires_grad_(True) for i in range(6)]
+    params[5] = params[5].detach().reshape(n_a, 1).requires_grad_(True)  # b3 [A, 1]
+    # W1 is held as [d, A, h1] so that layer 1 is one GEMM [b, d] @ [d, A*h1] with no weight copy per step
+    params[0] = torch.stack([pa[0] for pa in per], dim=1).contiguous().requires_grad_(True)
+    W1, b1, W2, b2, W3, b3 = params
+    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
+    g_data = torch.Generator().manual_seed(cfg.seed)
+    bs = cfg.batch_size
+
+    t0 = time.perf_counter()
+    bar = _progress(cfg.epochs, progress, f"probes ({n_a} attributes)")
+    last = float("nan")
+    for _epoch in range(cfg.epochs):
+        perm = torch.randperm(n, generator=g_data)
+        for start in range(0, n, bs):
+            idx = perm[start : start + bs]
+            b = int(idx.numel())
+            xb = X_t[idx]
+            h = (xb @ W1.view(d, n_a * h1)).view(b, n_a, h1).transpose(0, 1) + b1[:, None, :]  # [A, b, h1]
+            h = torch.relu(h)
+            if p1 > 0 or p2 > 0:
+                m1, m2 = [], []
+                for g in gens:
+                    if p1 > 0:
+                        m1.append(_dropout_mask((b, h1), p1, g))
+                    if p2 > 0:
+                        m2.append(_dropout_mask((b, h2), p2, g))
+            if p1 > 0:
+                h = h * torch.stack(m1)
+            h = torch.relu(torch.bmm(h, W2) + b2[:, None, :])
+            if p2 > 0:
+                h = h * torch.stack(m2)
+            z = torch.bmm(h, W3)[:, :, 0] + b3  # [A, b]
+            yb, mb = y_t[:, idx], m_t[:, idx]
+            loss_el = F.binary_cross_entropy_with_logits(z, yb, pos_weight=pos_weight, reduction="none")
+            loss = ((loss_el * mb).sum(dim=1) / mb.sum(dim=1).clamp(min=1.0)).sum()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            last = float(loss.detach()) / n_a
+        sched.step()
+        bar.update(1)
+        bar.set_postfix(loss=f"{last:.4f}")
+    bar.close()
+    logger.info("trained %d probes on %d objects (d=%d) in %.1fs", n_a, n, d, time.perf_counter() - t0)
+
+    out = {k: t.detach().numpy().astype(np.float32) for k, t in zip(("W1", "b1", "W2", "b2", "W3", "b3"), params, strict=True)}
+    out["W1"] = np.ascontiguousarray(out["W1"].transpose(1, 0, 2))  # [A, d, h1]
+    return ProbeSet(
+        attributes=attrs,
+        input_kind=input_kind,
+        params=out,
+        config=cfg,
+        counts={a: counts[a] for a in attrs},
+        skipped=skipped,
+        encoders=dict(encoders or {}),
+        data_hash=data_hash(X, Y),
+        extra=dict(extra or {}),
+    )
+
+
+def _make_dropout_module(p: float, gen: torch.Generator) -> torch.nn.Module:
+    torch = _torch()
+
+    class GeneratorDropout(torch.nn.Module):  # type: ignore[misc, name-defined]
+        """Inverted dropout whose masks come from ``gen`` (so both training paths draw the same masks)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.p = p
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            if not self.training or self.p == 0:
+                return x
+            return x * _dropout_mask(tuple(x.shape), self.p, gen)
+
+    return GeneratorDropout()
+
+
+def train_probe_single(
+    X: np.ndarray,
+    y: np.ndarray,
+    attribute: str,
+    config: ProbeConfig | None = None,
+    progress: bool = False,
+    *,
+    input_kind: str = "vis",
+) -> ProbeSet:
+    """Reference implementation: train one attribute's probe alone with a plain ``nn.Sequential`` loop.
+
+    Same seeds, batches, dropout masks, loss and optimiser as that attribute inside :func:`train_probes`.
+
+    Args:
+        X: ``[n, d]`` float32 inputs.
+        y: ``[n]`` int8 labels of ``attribute`` (1/0/-1 unknown).
+        attribute: the vocabulary attribute (fixes the seed stream).
+    Returns:
+        A one-attribute :class:`ProbeSet`.
+    """
+    torch = _torch()
+    from torch import nn
+
+    cfg = config or ProbeConfig()
+    X, yy = _check_xy(X, y, None)
+    if yy.ndim != 1:
+        raise ValueError(f"y must be [n] labels of one attribute; got shape {yy.shape}.")
+    elig, counts, skipped = eligible_attributes(yy[:, None], cfg.min_positives, [attribute])
+    if not elig:
+        raise ValueError(f"No probe for {attribute!r}: {skipped[attribute]}.")
+    n, d = X.shape
+    h1, h2 = cfg.hidden
+    p1, p2 = cfg.dropout
+    gen = torch.Generator().manual_seed(attribute_seed(cfg.seed, attribute))
+    w1, b1, w2, b2, w3, b3 = _init_params(d, h1, h2, gen)
+    model = nn.Sequential(
+        nn.Linear(d, h1),
+        nn.ReLU(),
+        _make_dropout_module(p1, gen),
+        nn.Linear(h1, h2),
+        nn.ReLU(),
+        _make_dropout_module(p2, gen),
+        nn.Linear(h2, 1),
+    )
+    with torch.no_grad():
+        for layer, (w, b) in zip((model[0], model[3], model[6]), ((w1, b1), (w2, b2), (w3, b3)), strict=True):
+            layer.weight.copy_(w.T)
+            layer.bias.copy_(b)
+    c = counts[attribute]
+    loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor([c["n_neg"] / c["n_pos"]], dtype=torch.float32), reduction="none")
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
+    g_data = torch.Generator().manual_seed(cfg.seed)
+    X_t = torch.from_numpy(X)
+    y_t = torch.from_numpy((yy == 1).astype(np.float32))
+    m_t = torch.from_numpy((yy != -1).astype(np.float32))
+    model.train()
+    bar = _progress(cfg.epochs, progress, f"probe {attribute}")
+    for _epoch in range(cfg.epochs):
+        perm = torch.randperm(n, generator=g_data)
+        for start in range(0, n, cfg.batch_size):
+            idx = perm[start : start + cfg.batch_size]
+            z = model(X_t[idx])[:, 0]
+            mb = m_t[idx]
+            loss = (loss_fn(z, y_t[idx]) * mb).sum() / mb.sum().clamp(min=1.0)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+        sched.step()
+        bar.update(1)
+    bar.close()
+    params = {
+        "W1": model[0].weight.detach().numpy().T[None],
+        "b1": model[0].bias.detach().numpy()[None],
+        "W2": model[3].weight.detach().numpy().T[None],
+        "b2": model[3].bias.detach().numpy()[None],
+        "W3": model[6].weight.detach().numpy().T[None],
+        "b3": model[6].bias.detach().numpy()[None],
+    }
+    return ProbeSet(
+        attributes=[attribute], input_kind=input_kind, params=params, config=cfg, counts={attribute: c}
+    )
+
+
+def torch_predict(probes: ProbeSet, X: np.ndarray) -> np.ndarray:
+    """Torch evaluation of ``probes`` (eval mode, no dropout): ``[n, A]`` sigmoid scores, to cross-check numpy."""
+    torch = _torch()
+    p = {k: torch.from_numpy(v) for k, v in probes.params.items()}
+    with torch.no_grad():
+        x = torch.from_numpy(np.ascontiguousarray(X, dtype=np.float32))
+        h = torch.relu(torch.einsum("nd,adh->anh", x, p["W1"]) + p["b1"][:, None, :])
+        h = torch.relu(torch.bmm(h, p["W2"]) + p["b2"][:, None, :])
+        z = torch.bmm(h, p["W3"])[:, :, 0] + p["b3"]
+        out: np.ndarray = torch.sigmoid(z).T.contiguous().numpy()
+    return out

@@ -1,0 +1,226 @@
+"""The FRAME retrieval rule and ranked answers (numpy only).
+
+score(o, q) = sum_a w_a s_a(o) / sum_a w_a   (section 4 of the paper).
+
+Our extension, negation: each excluded attribute ``e`` with weight ``w_e`` adds ``w_e (1 - s_e(o))`` to the
+numerator and ``w_e`` to the denominator. With no exclusion this is exactly the paper's rule.
+
+Ranking is deterministic: score descending, ties broken by row index (the scene's object order).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from frame_retrieval.memory.model import Scene
+    from frame_retrieval.probes.model import ProbeSet
+
+logger = logging.getLogger(__name__)
+
+NOTE_NOTHING_RECOGNISED = "no recognised attribute in the query: nothing ranked"
+NOTE_NO_PROBE = "none of the query's attributes has a probe: nothing ranked"
+
+
+class DecompositionLike(Protocol):
+    """Anything with ``weights`` and ``exclusions`` mappings (attribute -> weight), e.g. ``queries.Decomposition``."""
+
+    @property
+    def weights(self) -> Mapping[str, float]: ...
+
+    @property
+    def exclusions(self) -> Mapping[str, float]: ...
+
+
+@dataclass(frozen=True)
+class RankedObject:
+    """One ranked object: id, row in the scene, score and the per-attribute evidence ``{attr: s_a(o)}``."""
+
+    object_id: str
+    row: int
+    score: float
+    evidence: dict[str, float]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"object_id": self.object_id, "row": self.row, "score": self.score, "evidence": dict(self.evidence)}
+
+
+@dataclass(frozen=True)
+class Answer:
+    """The ranked answer to one query on one scene.
+
+    Attributes:
+        ranked: objects best first (possibly truncated to top-k); empty when nothing could be ranked.
+        weights: the attribute weights used (attributes with a probe and w > 0).
+        exclusions: the excluded attributes used (our extension).
+        dropped: query attributes without a probe (reported, not used).
+        note: why the ranking is empty or what was dropped; "" when all went well.
+        scene_id: the scene, when known.
+    """
+
+    ranked: list[RankedObject]
+    weights: dict[str, float] = field(default_factory=dict)
+    exclusions: dict[str, float] = field(default_factory=dict)
+    dropped: list[str] = field(default_factory=list)
+    note: str = ""
+    scene_id: str | None = None
+
+    @property
+    def best(self) -> RankedObject | None:
+        return self.ranked[0] if self.ranked else None
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "scene_id": self.scene_id,
+            "weights": dict(self.weights),
+            "exclusions": dict(self.exclusions),
+            "dropped": list(self.dropped),
+            "note": self.note,
+            "ranked": [r.to_json() for r in self.ranked],
+        }
+
+
+def usable_terms(
+    columns: Sequence[str], decomposition: DecompositionLike
+) -> tuple[dict[str, float], dict[str, float], list[str]]:
+    """Split a decomposition into (weights with a probe, exclusions with a probe, dropped attributes); w <= 0 ignored."""
+    have = set(columns)
+    weights: dict[str, float] = {}
+    exclusions: dict[str, float] = {}
+    dropped: list[str] = []
+    for src, dst in ((decomposition.weights, weights), (decomposition.exclusions, exclusions)):
+        for a, w in src.items():
+            w = float(w)
+            if not np.isfinite(w) or w <= 0:
+                continue
+            if a in have:
+                dst[a] = w
+            elif a not in dropped:
+                dropped.append(a)
+    return weights, exclusions, dropped
+
+
+def score_objects(S: np.ndarray, columns: Sequence[str], decomposition: DecompositionLike) -> np.ndarray:
+    """score(o, q) for every object: ``[n_objects]`` float64.
+
+    Args:
+        S: ``[n_objects, len(columns)]`` probe scores in [0, 1].
+        columns: the attribute of each column of ``S``.
+        decomposition: weights (and exclusions) over the vocabulary; attributes not in ``columns`` are ignored.
+
+    Raises:
+        ValueError: when no attribute with a probe has a positive weight (nothing to score by).
+    """
+    S = np.asarray(S)
+    if S.ndim != 2 or S.shape[1] != len(columns):
+        raise ValueError(f"S must be [n_objects, {len(columns)}] (one column per attribute); got shape {S.shape}.")
+    weights, exclusions, _ = usable_terms(columns, decomposition)
+    if not weights and not exclusions:
+        raise ValueError("The decomposition has no attribute with a probe and a positive weight; nothing to score.")
+    col = {a: j for j, a in enumerate(columns)}
+    num = np.zeros(S.shape[0], dtype=np.float64)
+    den = 0.0
+    if weights:
+        idx = [col[a] for a in weights]
+        w = np.fromiter(weights.values(), dtype=np.float64, count=len(weights))
+        num += S[:, idx].astype(np.float64) @ w
+        den += float(w.sum())
+    if exclusions:
+        idx = [col[a] for a in exclusions]
+        w = np.fromiter(exclusions.values(), dtype=np.float64, count=len(exclusions))
+        num += (1.0 - S[:, idx].astype(np.float64)) @ w
+        den += float(w.sum())
+    out: np.ndarray = num / den
+    return out
+
+
+def rank(scores: np.ndarray) -> np.ndarray:
+    """Row indices ``[n]`` by score descending, ties by row index ascending (deterministic)."""
+    scores = np.asarray(scores, dtype=np.float64)
+    order: np.ndarray = np.lexsort((np.arange(scores.shape[0]), -scores))
+    return order
+
+
+def answer_from_scores(
+    S: np.ndarray,
+    columns: Sequence[str],
+    object_ids: Sequence[str],
+    decomposition: DecompositionLike,
+    top_k: int | None = None,
+    scene_id: str | None = None,
+) -> Answer:
+    """Rank objects from a score matrix ``S`` ``[n_objects, len(columns)]`` and build an :class:`Answer` with evidence."""
+    if top_k is not None and top_k < 1:
+        raise ValueError(f"top_k must be a positive integer or None; got {top_k!r}.")
+    weights, exclusions, dropped = usable_terms(columns, decomposition)
+    notes = []
+    if dropped:
+        notes.append(f"no probe for {', '.join(dropped)} (dropped)")
+    if not weights and not exclusions:
+        asked = any(float(w) > 0 for w in decomposition.weights.values()) or any(
+            float(w) > 0 for w in decomposition.exclusions.values()
+        )
+        notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
+        return Answer(ranked=[], dropped=dropped, note="; ".join(notes), scene_id=scene_id)
+    scores = score_objects(S, columns, decomposition)
+    order = rank(scores)
+    if top_k is not None:
+        order = order[:top_k]
+    col = {a: j for j, a in enumerate(columns)}
+    used = list(weights) + [a for a in exclusions if a not in weights]
+    used_idx = [col[a] for a in used]
+    ranked = [
+        RankedObject(
+            object_id=object_ids[i],
+            row=int(i),
+            score=float(scores[i]),
+            evidence={a: float(S[i, j]) for a, j in zip(used, used_idx, strict=True)},
+        )
+        for i in order
+    ]
+    return Answer(
+        ranked=ranked, weights=weights, exclusions=exclusions, dropped=dropped, note="; ".join(notes), scene_id=scene_id
+    )
+
+
+def retrieve(
+    scene: Scene,
+    probes: ProbeSet,
+    decomposition: DecompositionLike,
+    top_k: int | None = None,
+    lazy: bool = False,
+) -> Answer:
+    """Answer a decomposed query on a scene.
+
+    Eager (default): uses the scene's score cache for ``probes`` (computed and stored in the scene when missing or
+    outdated, see :func:`frame_retrieval.probes.cache.ensure_cache`). Lazy: evaluates only the probes with w > 0.
+    """
+    from frame_retrieval.probes.cache import ensure_cache, lazy_scores
+
+    weights, exclusions, _ = usable_terms(probes.attributes, decomposition)
+    if lazy:
+        cols = list(weights) + [a for a in exclusions if a not in weights]
+        S = lazy_scores(scene, probes, cols)
+    else:
+        cols = list(probes.attributes)
+        S = ensure_cache(scene, probes)
+    return answer_from_scores(S, cols, scene.object_ids, decomposition, top_k=top_k, scene_id=scene.scene_id)
+
+
+def format_answer(answer: Answer) -> str:
+    """Human-readable ranking: one line per object with its score and evidence."""
+    lines = []
+    terms = [f"{a}={w:g}" for a, w in answer.weights.items()] + [f"not {a}={w:g}" for a, w in answer.exclusions.items()]
+    if terms:
+        lines.append("weights: " + ", ".join(terms))
+    if answer.note:
+        lines.append(f"note: {answer.note}")
+    for k, r in enumerate(answer.ranked, 1):
+        ev = "  ".join(f"{a}={s:.3f}" for a, s in r.evidence.items())
+        lines.append(f"{k:>3}. {r.object_id:<24} {r.score:.4f}   {ev}")
+    return "\n".join(lines)

@@ -1,0 +1,162 @@
+"""Method registry (grouping, did-you-mean) and the Retriever protocol helpers in methods.base."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from frame_retrieval.memory.model import ObjectNode, Scene
+from frame_retrieval.methods import registry
+from frame_retrieval.methods.base import (
+    NotFittedError,
+    RankResult,
+    Retriever,
+    TrainingData,
+    check_is_fitted,
+    unmet_needs,
+)
+
+
+class _Fake:
+    """A minimal conforming method: scores objects by position, or by a fixed permutation."""
+
+    needs = frozenset({"visual"})
+
+    def __init__(self, name: str = "fake", reverse: bool = False) -> None:
+        self.name = name
+        self.reverse = reverse
+
+    def fit(self, train: TrainingData) -> _Fake:
+        self.seed_ = train.seed
+        return self
+
+    def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
+        check_is_fitted(self)
+        s = np.arange(scene.n_objects, dtype=float)
+        return RankResult.from_scores(scene.object_ids, s if self.reverse else -s)
+
+
+NAMES = ("tst-frame-vis", "tst-frame-vt", "tst-zs-visual", "tst-crossencoder")
+
+
+@pytest.fixture
+def fakes() -> Iterator[None]:
+    registry.register("tst-frame-vis", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-Vis", "fake probes")
+    registry.register("tst-zs-visual", _Fake, registry.ZERO_SHOT, "ZS-Visual", "fake zero-shot")
+    registry.register("tst-frame-vt", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-VT", "fake probes vt")
+    registry.register("tst-crossencoder", _Fake, registry.LEARNED_EMBEDDING, "CrossEncoder", "fake learned")
+    yield
+    for n in NAMES:
+        registry.unregister(n)
+
+
+def _scene(n: int = 4) -> Scene:
+    objs = [ObjectNode(object_id=f"o{i}", asset_id=f"a{i}", category="chair") for i in range(n)]
+    return Scene(scene_id="s", objects=objs, arrays={"visual": np.zeros((n, 3), dtype=np.float32)})
+
+
+def test_unknown_name_suggests_the_closest(fakes: None) -> None:
+    with pytest.raises(KeyError) as exc:
+        registry.get_method("tst-frame-vsi")
+    msg = str(exc.value)
+    assert msg.startswith("Unknown method 'tst-frame-vsi'. Did you mean 'tst-frame-vis'? Available: ")
+    for n in NAMES:
+        assert n in msg
+
+
+def test_paper_example_message_when_frame_vis_is_registered() -> None:
+    if "frame-vis" not in registry.list_methods():
+        registry.register("frame-vis", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-Vis", "stand-in")
+        added = True
+    else:
+        added = False
+    try:
+        with pytest.raises(KeyError) as exc:
+            registry.get_method("frame-vsi")
+        assert str(exc.value).startswith("Unknown method 'frame-vsi'. Did you mean 'frame-vis'? Available: ")
+    finally:
+        if added:
+            registry.unregister("frame-vis")
+
+
+def test_no_suggestion_for_a_far_name(fakes: None) -> None:
+    with pytest.raises(KeyError) as exc:
+        registry.get_spec("qqqqqqqqqqqqq")
+    assert "Did you mean" not in str(exc.value)
+    assert "Available: " in str(exc.value)
+
+
+def test_listing_follows_the_papers_groups(fakes: None) -> None:
+    names = [n for n in registry.list_methods() if n in NAMES]
+    assert names == ["tst-zs-visual", "tst-crossencoder", "tst-frame-vis", "tst-frame-vt"]
+    assert [n for n in registry.list_methods(registry.ATTRIBUTE_COMPOSITIONAL) if n in NAMES] == [
+        "tst-frame-vis",
+        "tst-frame-vt",
+    ]
+    assert registry.GROUPS == (
+        "Zero-shot embedding retrieval",
+        "Learned embedding retrieval",
+        "LLM-mediated ranking",
+        "Retrieval-then-LLM reranking",
+        "Attribute-compositional",
+    )
+    spec = registry.get_spec("tst-frame-vt")
+    assert (spec.group, spec.paper_name) == ("Attribute-compositional", "FRAME-VT")
+
+
+def test_get_method_passes_kwargs_and_returns_unfitted(fakes: None) -> None:
+    m = registry.get_method("tst-frame-vis", name="x", reverse=True)
+    assert isinstance(m, _Fake) and m.reverse and m.name == "x"
+    assert isinstance(m, Retriever)
+    with pytest.raises(NotFittedError, match=r"not fitted yet.*fit\(train\)"):
+        m.rank(_scene(), "a chair", "chair")
+
+
+def test_register_validates(fakes: None) -> None:
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register("tst-frame-vis", _Fake, registry.ZERO_SHOT, "X", "dup")
+    with pytest.raises(ValueError, match="not one of the paper's groups"):
+        registry.register("tst-other", _Fake, "Magic", "X", "bad group")
+    with pytest.raises(ValueError, match="not allowed"):
+        registry.register("Bad Name", _Fake, registry.ZERO_SHOT, "X", "bad name")
+    registry.register("tst-frame-vis", _Fake, registry.ZERO_SHOT, "X", "replaced", replace=True)
+    assert registry.get_spec("tst-frame-vis").group == registry.ZERO_SHOT
+
+
+def test_parse_method_list(fakes: None) -> None:
+    assert registry.parse_method_list(" tst-frame-vis, tst-zs-visual ,") == ["tst-frame-vis", "tst-zs-visual"]
+    with pytest.raises(KeyError, match="Did you mean 'tst-zs-visual'"):
+        registry.parse_method_list("tst-frame-vis,tst-zs-visaul")
+    with pytest.raises(ValueError, match="No method names"):
+        registry.parse_method_list(" , ")
+
+
+def test_rank_result_sorts_stably_and_validates() -> None:
+    r = RankResult.from_scores(["a", "b", "c", "d"], np.array([0.5, 0.9, 0.5, 0.1]), 1.0, 2.0)
+    assert r.object_ids == ["b", "a", "c", "d"]  # tie a/c keeps scene order
+    np.testing.assert_array_equal(r.scores, [0.9, 0.5, 0.5, 0.1])
+    assert (r.decompose_ms, r.score_ms) == (1.0, 2.0)
+    with pytest.raises(ValueError, match="finite"):
+        RankResult.from_scores(["a", "b"], np.array([0.1, np.nan]))
+    with pytest.raises(ValueError, match="shape"):
+        RankResult(["a", "b"], np.zeros(3))
+
+
+def test_fit_returns_self_and_needs() -> None:
+    m = _Fake()
+    assert m.fit(TrainingData(seed=3)) is m and m.seed_ == 3
+    ranked = m.rank(_scene(3), "a chair", "chair")
+    assert ranked.object_ids == ["o0", "o1", "o2"]
+    text_only = Scene(scene_id="t", objects=_scene(2).objects, arrays={"text": np.zeros((2, 3), dtype=np.float32)})
+    assert unmet_needs(m, text_only) == {"visual"}
+    assert unmet_needs(m, _scene(2)) == set()
+
+
+def test_check_is_fitted_with_named_attributes() -> None:
+    m = _Fake()
+    with pytest.raises(NotFittedError):
+        check_is_fitted(m, "seed_")
+    m.fit(TrainingData())
+    check_is_fitted(m, ["seed_"])
