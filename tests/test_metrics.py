@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -75,7 +77,7 @@ def test_invalid_inputs_fail_clearly() -> None:
 
 
 def test_summarize_in_percent() -> None:
-    rows = [
+    rows: list[dict[str, Any]] = [
         {"ranked_ids": RANKING, "relevant": {"a"}},  # P1 1, H5 1, RR 1, AP 1
         {"ranked_ids": RANKING, "relevant": {"b", "d"}},  # P1 0, H5 1, RR .5, AP .5
         {"target_ranks": [6], "n_targets": 1},  # P1 0, H5 0, RR 1/6, AP 1/6
@@ -99,9 +101,7 @@ def test_average_precision_matches_sklearn_on_random_full_rankings() -> None:
         relevant = set(rng.choice(ids, size=n_rel, replace=False).tolist())
         y_true = np.array([oid in relevant for oid in ids], dtype=int)
         y_score = np.arange(n, 0, -1, dtype=float)  # strictly decreasing: the list order, no ties
-        if y_true.sum() == n:
-            expected = 1.0  # sklearn's AP of an all-positive ranking is 1 as well; skip its warning path
-        else:
-            expected = float(sk.average_precision_score(y_true, y_score))
+        # An all-positive ranking has AP 1 (sklearn agrees, with a warning path we skip).
+        expected = 1.0 if y_true.sum() == n else float(sk.average_precision_score(y_true, y_score))
         assert average_precision(ids, relevant) == pytest.approx(expected, rel=1e-12, abs=1e-15)
         assert metrics_from_ranks(target_ranks(ids, relevant))["AP"] == pytest.approx(expected, rel=1e-12, abs=1e-15)

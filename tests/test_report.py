@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
 
+from frame_retrieval.bench.metrics import pair_metrics
 from frame_retrieval.bench.report import render_report
 from frame_retrieval.bench.results import (
     FORMAT,
@@ -56,6 +58,7 @@ def _meta(method: str, split: str = "test", fold: int | None = None, **kw: objec
 
 def test_make_row_ranks_and_errors() -> None:
     r = make_row("s", "c", "C2", "q", ["x", "y", "z"], {"z", "x"}, 1.0, 2.0, top=2)
+    assert pair_metrics(r) == pytest.approx({"P@1": 1.0, "Hit@5": 1.0, "RR": 1.0, "AP": (1 + 2 / 3) / 2})
     assert r.target_ranks == [1, 3] and r.n_targets == 2 and r.n_objects == 3 and r.top_ids == ["x", "y"]
     assert r.latency_ms == 3.0
     with pytest.raises(ValueError, match="not in the ranking"):
@@ -118,7 +121,12 @@ def test_missing_mode(tmp_path: Path) -> None:
     assert got[0].reason == "no result file" and got[1].reason.startswith("unreadable")
     # A changed probe hash makes frame-vis stale; a method without probes ignores it (None = not applicable).
     now = dict(HASHES, probes="h2")
-    got = missing(["frame-vis", "zs-visual"], ["test"], tmp_path, lambda m: now if m.startswith("frame") else dict(now, probes=None))
+    got = missing(
+        ["frame-vis", "zs-visual"],
+        ["test"],
+        tmp_path,
+        lambda m: now if m.startswith("frame") else dict(now, probes=None),
+    )
     assert [(m.method, m.reason) for m in got] == [("frame-vis", "probes hash differs (stored h1, now h2)")]
     assert missing(["frame-vis"], ["test"], tmp_path, HASHES) == []
     assert [m.fold for m in missing(["frame-vis"], ["test"], tmp_path, HASHES, folds=[0, 1])] == [0, 1]
@@ -207,7 +215,29 @@ def test_report_needs_results(tmp_path: Path) -> None:
         render_report(tmp_path)
 
 
-def _write(path: Path, doc: dict[str, object]) -> Path:
+def _write(path: Path, doc: Mapping[str, object]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(doc))
     return path
+
+
+def test_probe_table_reads_the_probe_report_shape(tmp_path: Path) -> None:
+    """The shape `frame probes report --json` writes (probes.report.probe_report); None AP is left out."""
+    save_result(ResultFile(_meta("frame-vis"), _rows_a()), tmp_path)
+    vt = {
+        "input_kind": "vt",
+        "attributes": {
+            "cat_chair": {"family": "fine_category", "ap": 0.9, "n_pos_val": 10},
+            "size_large": {"family": "size", "ap": 0.6},
+            "size_small": {"family": "size", "ap": 0.8},
+            "metallic": {"family": "metallicity", "ap": None},
+        },
+        "groups": {"Category": {"ap": 0.1}},  # ignored: recomputed from the per-attribute AP
+    }
+    only_groups = {"input_kind": "t", "groups": {"Material": {"ap": 0.4, "paper_ap": None}}}
+    rep = render_report(tmp_path, make_plots=False, probe_reports={"vt": vt, "t": only_groups})
+    assert rep["probes"]["vt"]["families"] == pytest.approx({"Category": 0.9, "Size": 0.7})
+    assert rep["probes"]["vt"]["paper"]["Material"] == 0.465
+    assert rep["probes"]["t"] == {"families": {"Material": 0.4}, "paper": {}, "per_attribute": {}}
+    md = (tmp_path / "report.md").read_text()
+    assert "| Size | 0.700 / 0.863 | — / — |" in md

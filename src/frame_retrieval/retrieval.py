@@ -8,6 +8,8 @@ numerator and ``w_e`` to the denominator. With no exclusion this is exactly the 
 Ranking is deterministic: score descending, ties broken by row index (the scene's object order).
 """
 
+# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
+
 from __future__ import annotations
 
 import logging
@@ -224,3 +226,37 @@ def format_answer(answer: Answer) -> str:
         ev = "  ".join(f"{a}={s:.3f}" for a, s in r.evidence.items())
         lines.append(f"{k:>3}. {r.object_id:<24} {r.score:.4f}   {ev}")
     return "\n".join(lines)
+
+
+def query_memory(
+    memory: str | Any,
+    probes_dir: str | Any,
+    scene_id: str,
+    text: str,
+    top_k: int | None = 5,
+    backend: str = "lexicon",
+    lazy: bool = False,
+) -> tuple[Answer, dict[str, Any]]:
+    """Decompose ``text`` with ``backend`` and answer it on a stored scene (the `frame query` command).
+
+    Uses the scene's stored score cache when it is valid for the probes; otherwise scores in memory (eager: all
+    probes, the cache is not written back; use `frame probes cache` to ingest). Returns (answer, decomposition JSON).
+    """
+    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.probes.model import ProbeSet
+    from frame_retrieval.queries.base import get_decomposer
+
+    probes = ProbeSet.load(probes_dir)
+    scene = MemoryStore(memory).load(scene_id)
+    decomposition = get_decomposer(backend).decompose(text)
+    answer = retrieve(scene, probes, decomposition, top_k=top_k, lazy=lazy)
+    note = getattr(decomposition, "note", "")
+    if note and not answer.ranked and note not in answer.note:
+        answer = Answer(ranked=[], dropped=answer.dropped, note=f"{answer.note} ({note})", scene_id=answer.scene_id)
+    to_json = getattr(decomposition, "to_json", None)
+    dec = (
+        to_json()
+        if callable(to_json)
+        else {"weights": dict(decomposition.weights), "exclusions": dict(decomposition.exclusions)}
+    )
+    return answer, dec

@@ -41,6 +41,7 @@ def _fine(cat: str, *labels: str) -> dict[str, str]:
     return {normalize_label(lab): cat for lab in labels}
 
 
+# fmt: off
 #: normalised raw label -> fine category. Covers the HSSD ``main_category`` names of the vocabulary, ProcTHOR
 #: object types and common English synonyms. Anything not listed is out of vocabulary (``fine_category`` -> None).
 CATEGORY_SYNONYMS: Final[dict[str, str]] = {
@@ -104,6 +105,8 @@ SUPER_SYNONYMS: Final[dict[str, str]] = {
     **_sup("super_bathroom_fixtures", "bathroom_fixture", "bathroom"),
     **_sup("super_floor_covering", "floor_coverings"),
 }
+
+# fmt: on
 
 
 def fine_category(label: str) -> str | None:

@@ -21,9 +21,11 @@ Rules, in order (decisions are explained in docs/attributes.md, "Materials"):
 4. Weak keywords apply only when nothing strong was found: ``tile`` -> ceramic (so ``CreamMarbleTiles`` is marble,
    ``bathroomTilesBlue`` ceramic); in shader names, textile object nouns (pillow, blanket, bedsheet, curtain,
    towel, mattress) -> fabric.
-5. In PRODUCT names ``gold`` and ``silver`` are colour words ("Rose Gold", "Pineapple, gold") and are ignored;
-   in shader names they are metals. Textile object nouns are not used for product names (a product name must
-   name the material itself).
+5. In PRODUCT names ``gold``, ``silver`` and ``slate`` are colour words ("Rose Gold", "Pineapple, gold",
+   "Platform Bed, Slate") and are ignored (:data:`PRODUCT_NAME_IGNORED`); in shader names they are materials.
+   Food/soap words (:data:`SHADER_ONLY_OTHER`) and use phrases such as "paper holder"
+   (:data:`PRODUCT_NAME_EXCLUDED_PHRASES`) are not material evidence in product names. Textile object nouns are
+   not used for product names either (a product name must name the material itself).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from frame_retrieval.vocab import MATERIALS
 
 NameKind = Literal["shader", "product"]
 
+# fmt: off
 #: vocabulary material -> strong keyword patterns (see the module docstring for the pattern syntax).
 MATERIAL_KEYWORDS: Final[dict[str, tuple[str, ...]]] = {
     "mat_metal": (
@@ -71,7 +74,7 @@ OTHER_MATERIAL_KEYWORDS: Final[dict[str, tuple[str, ...]]] = {
                 "silicone", "rubber*", "foam"),
     "glass": ("glass", "glassware", "crystal", "perspex"),
     "stone": ("marble*", "granite*", "stone", "*stone", "slate", "quartz", "terrazzo", "travertine", "onyx"),
-    "masonry": ("concrete", "cement", "brick*", "drywall*", "*drywall", "plaster", "stucco"),
+    "masonry": ("concrete", "cement", "brick", "brickwork", "drywall*", "*drywall", "plaster", "stucco"),
     "paper": ("paper*", "cardboard"),
     "plant_fibre": ("wicker", "rattan", "seagrass", "jute", "water hyacinth", "willow", "raffia", "straw"),
     "wax": ("wax",),
@@ -91,16 +94,26 @@ TEXTILE_OBJECT_KEYWORDS: Final[tuple[str, ...]] = (
 
 #: removed before any matching (rule 1).
 EXCLUDED_PHRASES: Final[tuple[str, ...]] = (
-    "metallic smoothness", "metallic", "metalness", "robin egg", "boxwood", "hollywood", "wormwood", "dogwood",
-    "rose gold",
+    "metallic smoothness", "metallic", "metallics", "metalness", "robin egg", "boxwood", "hollywood", "wormwood",
+    "dogwood", "rose gold", "pewter grey", "pewter gray", "west elm", "westwood", "bamboo plant", "bamboo tree",
+    "lucky bamboo", "canvas art", "canvas print", "canvas painting", "canvas oil", "on canvas",
 )
+
+#: recognised non-vocabulary groups used for SHADER names only: in product names these words describe use, shape
+#: or colour ("Bread Bin", "Soap Dispenser", "Egg Shaped", "APPLE iMac", "Silver Leaf"), not the substance.
+SHADER_ONLY_OTHER: Final[tuple[str, ...]] = ("organic", "soap")
+
+#: removed before matching PRODUCT names only: use words (what the product holds) that look like materials.
+PRODUCT_NAME_EXCLUDED_PHRASES: Final[tuple[str, ...]] = ("paper holder", "paper bin", "paperclip")
+
+# fmt: on
 
 #: appearance markers (rule 3): before (``faux leather``) or after (``wood grain``) a material keyword.
 APPEARANCE_BEFORE: Final[tuple[str, ...]] = ("faux", "fake", "imitation", "artificial", "simulated", "mock")
 APPEARANCE_AFTER: Final[tuple[str, ...]] = ("grain", "grains", "effect", "look", "print", "printed", "fake")
 
 #: product names only: colour words that are not evidence of metal (rule 5), and shader-only truncations ("meta").
-PRODUCT_NAME_IGNORED: Final[tuple[str, ...]] = ("gold", "golden", "silver", "meta")
+PRODUCT_NAME_IGNORED: Final[tuple[str, ...]] = ("gold", "golden", "silver", "slate", "meta")
 
 _CAMEL1 = re.compile(r"(?<=[a-z])(?=[A-Z])")
 _CAMEL2 = re.compile(r"(?<=[A-Z])(?=[A-Z][a-z])")
@@ -147,6 +160,7 @@ def _compile(table: dict[str, tuple[str, ...]]) -> list[tuple[str, _Pattern]]:
 
 
 _STRONG = _compile({**MATERIAL_KEYWORDS, **{f"other:{k}": v for k, v in OTHER_MATERIAL_KEYWORDS.items()}})
+_STRONG_PRODUCT = [(t, p) for t, p in _STRONG if t.removeprefix("other:") not in SHADER_ONLY_OTHER]
 _WEAK = _compile(WEAK_MATERIAL_KEYWORDS)
 _TEXTILE = _compile({"mat_fabric": TEXTILE_OBJECT_KEYWORDS})
 _EXCLUDED = [tuple(p.split()) for p in EXCLUDED_PHRASES]
@@ -219,10 +233,11 @@ def classify_material_name(name: str, kind: NameKind = "shader") -> MaterialMatc
     excluded = list(_EXCLUDED)
     if kind == "product":
         excluded += [(w,) for w in PRODUCT_NAME_IGNORED]
+        excluded += [tuple(p.split()) for p in PRODUCT_NAME_EXCLUDED_PHRASES]
     tokens = _remove_phrases(tokenize_name(name), excluded)
     substance: set[str] = set()
     look: set[str] = set()
-    for target, first, last in _scan(tokens, _STRONG):
+    for target, first, last in _scan(tokens, _STRONG if kind == "shader" else _STRONG_PRODUCT):
         before = tokens[first - 1] if first > 0 else ""
         after = tokens[last + 1] if last + 1 < len(tokens) else ""
         if before in APPEARANCE_BEFORE or after in APPEARANCE_AFTER or _compound_look(tokens[first], tokens[last]):

@@ -132,12 +132,16 @@ def average_precision(ranked_ids: Sequence[str], relevant: Collection[str]) -> f
     return metrics_from_ranks(ranks, n_relevant=len(set(relevant)))["AP"]
 
 
-def pair_metrics(row: Mapping[str, Any], k: int = 5) -> dict[str, float]:
+def pair_metrics(row: Mapping[str, Any] | Any, k: int = 5) -> dict[str, float]:
     """The metrics of one per-pair row, in [0, 1].
 
-    A row is either a result-file row (keys ``target_ranks`` and optionally ``n_targets``), or a ranking
-    (keys ``ranked_ids`` and ``relevant``).
+    A row is either a result-file row (keys ``target_ranks`` and optionally ``n_targets``; a
+    :class:`~frame_retrieval.bench.results.PairRow` works too), or a ranking (keys ``ranked_ids`` and ``relevant``).
     """
+    if not isinstance(row, Mapping) and hasattr(row, "target_ranks"):
+        return metrics_from_ranks(row.target_ranks, n_relevant=getattr(row, "n_targets", None), k=k)
+    if not isinstance(row, Mapping):
+        raise TypeError(f"A per-pair row is a mapping or a PairRow; got {type(row).__name__}.")
     if "target_ranks" in row:
         ranks = row["target_ranks"]
         return metrics_from_ranks(ranks, n_relevant=row.get("n_targets", len(ranks)), k=k)
@@ -149,7 +153,7 @@ def pair_metrics(row: Mapping[str, Any], k: int = 5) -> dict[str, float]:
     )
 
 
-def summarize(per_pair_rows: Iterable[Mapping[str, Any]]) -> dict[str, float]:
+def summarize(per_pair_rows: Iterable[Mapping[str, Any] | Any]) -> dict[str, float]:
     """Mean P@1, Hit@5, MRR and mAP over pairs, in percent.
 
     Args:

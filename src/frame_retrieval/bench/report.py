@@ -81,7 +81,7 @@ ProbeReports = str | Path | Mapping[str, Any] | Sequence[str | Path] | None
 
 def _rows_figures(rows: Sequence[PairRow]) -> dict[str, float]:
     """Main-table figures of one result file: metrics in percent, median latencies in ms."""
-    out: dict[str, float] = dict(summarize(r.to_json() for r in rows))
+    out: dict[str, float] = dict(summarize(rows))
     out["latency_ms"] = float(np.median([r.latency_ms for r in rows]))
     out["decompose_ms"] = float(np.median([r.decompose_ms for r in rows]))
     out["score_ms"] = float(np.median([r.score_ms for r in rows]))
@@ -92,7 +92,7 @@ def _per_class_p1(rows: Sequence[PairRow]) -> dict[str, float]:
     """P@1 per composition class in percent, C1-C6 first, then any other class name in sorted order."""
     by: dict[str, list[float]] = defaultdict(list)
     for r in rows:
-        by[r.cls].append(pair_metrics(r.to_json())["P@1"])
+        by[r.cls].append(pair_metrics(r)["P@1"])
     order = [c for c in plots.CLASSES if c in by] + sorted(c for c in by if c not in plots.CLASSES)
     return {c: 100.0 * float(np.mean(by[c])) for c in order}
 
@@ -124,7 +124,7 @@ def _per_scene(files: Sequence[ResultFile]) -> dict[str, Any]:
     for f in files:
         for r in f.rows:
             key = r.scene_id if counts[r.scene_id] == 1 else f"{r.scene_id}@fold{f.meta.fold}"
-            scenes[key].append(pair_metrics(r.to_json())["P@1"])
+            scenes[key].append(pair_metrics(r)["P@1"])
     values = {s: 100.0 * float(np.mean(v)) for s, v in sorted(scenes.items())}
     arr = np.array(list(values.values()), dtype=np.float64)
     q1, med, q3 = (float(x) for x in np.percentile(arr, [25, 50, 75]))
@@ -199,7 +199,9 @@ def _load_probe_reports(probe_reports: ProbeReports) -> dict[str, dict[str, Any]
             if p.is_dir():
                 p = p / "report.json"
             if not p.is_file():
-                raise FileNotFoundError(f"Probe report {p} not found; write it with `frame probes report --probes DIR --json`.")
+                raise FileNotFoundError(
+                    f"Probe report {p} not found; write it with `frame probes report --probes DIR --json`."
+                )
             doc = json.loads(p.read_text(encoding="utf-8"))
         k = kind or doc.get("input") or doc.get("input_kind") or doc.get("kind")
         if not k:
@@ -224,8 +226,10 @@ def _ap_value(v: Any) -> float | None:
 def _probe_families(doc: Mapping[str, Any]) -> tuple[dict[str, float], dict[str, float]]:
     """(group -> AP, attribute -> AP) from a probe report; groups are the paper's (vocab.FAMILY_GROUPS).
 
+    Reads the shape of ``frame probes report --json`` (``probes.report.probe_report``: ``"input_kind"``,
+    ``"attributes": {attr: {"ap": ..}}``, ``"groups": {group: {"ap": ..}}``); plain ``{attr: ap}`` maps work too.
     Group AP is the mean of per-attribute AP over the group's attributes (as the paper's table); when the report
-    has no per-attribute AP, its own family summary is used.
+    has no per-attribute AP, its own group summary is used.
     """
     per_attr: dict[str, float] = {}
     raw = doc.get("per_attribute", doc.get("attributes"))
@@ -247,11 +251,11 @@ def _probe_families(doc: Mapping[str, Any]) -> tuple[dict[str, float], dict[str,
             if vals:
                 groups[g] = float(np.mean(vals))
     else:
-        fam = doc.get("families", doc.get("per_family", doc.get("family_groups", {})))
-        for g, v in dict(fam).items():
-            ap = _ap_value(v)
-            if g in vocab.FAMILY_GROUPS and ap is not None:
-                groups[g] = ap
+        for key in ("groups", "families", "per_family", "family_groups"):
+            for g, v in dict(doc.get(key) or {}).items():
+                ap = _ap_value(v)
+                if g in vocab.FAMILY_GROUPS and ap is not None and g not in groups:
+                    groups[g] = ap
     if not groups:
         raise ValueError(
             "The probe report has no per-attribute AP ('per_attribute': {attr: ap}) and no family summary "
@@ -382,12 +386,16 @@ def render_report(
     labels = {m: info[m][1] for m in order}
     if make_plots:
         box = plots.per_scene_boxplot(
-            {m: list(per_scene[m]["scenes"].values()) for m in order}, out / "per_scene_p1.png", labels,
+            {m: list(per_scene[m]["scenes"].values()) for m in order},
+            out / "per_scene_p1.png",
+            labels,
             title=f"Per-scene {split} P@1 (%)" + (" — synthetic world" if synthetic else ""),
         )
         bars = plots.per_class_bars(
             {m: {c: v for c, v in per_class[m].items() if c in plots.CLASSES} for m in order},
-            out / "per_class_p1.png", labels, paper=vocab.PAPER_PER_CLASS_P1,
+            out / "per_class_p1.png",
+            labels,
+            paper=vocab.PAPER_PER_CLASS_P1,
             title=f"Per-class {split} P@1 (%)" + (" — synthetic world" if synthetic else ""),
         )
         report["files"] = {"per_scene_png": box.name, "per_class_png": bars.name}

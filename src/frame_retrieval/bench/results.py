@@ -48,7 +48,16 @@ DEFAULT_TOP = 10
 
 _FILE_RE = re.compile(r"^(?P<split>[A-Za-z0-9_\-]+?)(?:\.fold(?P<fold>\d+))?\.json$")
 _META_REQUIRED = ("format", "method", "split", "hashes", "synthetic")
-_ROW_REQUIRED = ("scene_id", "composition", "class", "query_id", "target_ranks", "n_objects", "decompose_ms", "score_ms")
+_ROW_REQUIRED = (
+    "scene_id",
+    "composition",
+    "class",
+    "query_id",
+    "target_ranks",
+    "n_objects",
+    "decompose_ms",
+    "score_ms",
+)
 
 
 @dataclass
@@ -114,7 +123,9 @@ class PairRow:
         n_obj = int(d["n_objects"])
         n_t = int(d.get("n_targets", len(ranks)))
         if ranks != sorted(set(ranks)) or (ranks and (ranks[0] < 1 or ranks[-1] > n_obj)):
-            raise ValueError(f"{where}: target_ranks must be distinct, ascending, within 1..n_objects={n_obj}; got {ranks}.")
+            raise ValueError(
+                f"{where}: target_ranks must be distinct, ascending, within 1..n_objects={n_obj}; got {ranks}."
+            )
         if n_t < max(1, len(ranks)):
             raise ValueError(f"{where}: n_targets={n_t} must be >= 1 and >= len(target_ranks)={len(ranks)}.")
         return cls(
@@ -222,7 +233,9 @@ class ResultMeta:
     def from_json(cls, d: Mapping[str, Any], where: str = "meta") -> ResultMeta:
         missing_keys = [k for k in _META_REQUIRED if k not in d]
         if missing_keys:
-            raise ValueError(f"{where}: missing metadata field(s) {missing_keys}; result metadata needs {list(_META_REQUIRED)}.")
+            raise ValueError(
+                f"{where}: missing metadata field(s) {missing_keys}; result metadata needs {list(_META_REQUIRED)}."
+            )
         if d["format"] != FORMAT:
             raise ValueError(f"{where}: format {d['format']!r} is not {FORMAT!r}; rerun the benchmark to rewrite it.")
         fold = d.get("fold")

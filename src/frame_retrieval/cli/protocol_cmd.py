@@ -19,7 +19,7 @@ def build(
     seed: int = typer.Option(0, "--seed", help="Split seed."),
 ) -> None:
     """Build the protocol (split, training pool, pairs, query forms) from labelled scene memories."""
-    from frame_retrieval.protocol import ProtocolError, build_protocol
+    from frame_retrieval.protocol import build_protocol
 
     if world is not None and memory is not None and world != memory:
         fail("Give either --world or --memory (they name the same thing), not two different directories.")
@@ -28,7 +28,7 @@ def build(
         fail("Missing the scene memories: pass --world DIR (a world built by `frame world build`) or --memory DIR.")
     try:
         path = build_protocol(root, out, seed=seed)
-    except (ProtocolError, FileNotFoundError) as e:
+    except (ValueError, OSError) as e:  # ProtocolError, the store's MemoryFormatError, unreadable files
         fail(str(e))
     from frame_retrieval.protocol import Protocol
 

@@ -46,7 +46,7 @@ logger = logging.getLogger(__name__)
 #: Scene arrays a method may read (``Scene.arrays`` names).
 ARRAY_NEEDS: frozenset[str] = frozenset({"visual", "text"})
 #: Resources outside the scene a method may need: an LLM endpoint, the configured query text encoder, trained probes.
-RESOURCE_NEEDS: frozenset[str] = frozenset({"llm", "text_encoder", "probes"})
+RESOURCE_NEEDS: frozenset[str] = frozenset({"llm", "text_encoder", "visual_text_encoder", "decomposer", "probes"})
 
 
 class NotFittedError(ValueError, AttributeError):
@@ -64,7 +64,12 @@ class TrainingData:
         seen_compositions: names of the seen compositions (training and validation only).
         query_forms: composition name -> its frozen training query forms.
         seed: the seed every stochastic part of ``fit`` must derive from (same seed, same result).
-        config: method-independent settings of the run (epochs override for ``--quick``, text encoder spec, ...).
+        config: method-independent settings of the run (``"epochs"`` override for ``--quick``, ``"quick"`` flag, ...).
+        resources: shared objects built once by the harness: ``"text_encoder"`` (the configured query/caption
+            :class:`~frame_retrieval.encoders.TextEncoder`, bundled MiniLM by default), ``"visual_text_encoder"``
+            (a TextEncoder mapping text into the visual embedding space: the embedded world's simulated text tower,
+            or SigLIP's text tower on real data), ``"decomposer"`` (the query decomposer, lexicon by default),
+            ``"probes_dir"`` (where trained probes are cached). A method reads only the ones in its ``needs``.
     """
 
     protocol: Any = None
@@ -74,6 +79,7 @@ class TrainingData:
     query_forms: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     seed: int = 0
     config: Mapping[str, Any] = field(default_factory=dict)
+    resources: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass

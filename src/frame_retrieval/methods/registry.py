@@ -93,7 +93,9 @@ def register(
     if group not in GROUPS:
         raise ValueError(f"Method {name!r}: group {group!r} is not one of the paper's groups: {', '.join(GROUPS)}.")
     if not callable(factory):
-        raise TypeError(f"Method {name!r}: factory must be callable (a class or function); got {type(factory).__name__}.")
+        raise TypeError(
+            f"Method {name!r}: factory must be callable (a class or function); got {type(factory).__name__}."
+        )
     if name in _REGISTRY and not replace:
         raise ValueError(f"Method {name!r} is already registered; pass replace=True to override it.")
     spec = MethodSpec(name=name, factory=factory, group=group, paper_name=paper_name, description=description)

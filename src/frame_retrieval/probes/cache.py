@@ -7,6 +7,8 @@ a cache of other probes is never used, and a cache whose objects no longer match
 rows only for the objects it lacks (objects removed are dropped; new ones are scored).
 """
 
+# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
+
 from __future__ import annotations
 
 import logging
@@ -33,7 +35,9 @@ def cache_name(probes: ProbeSet) -> str:
 def _meta(scene: Scene) -> dict[str, Any]:
     caches = scene.meta.setdefault(CACHE_META_KEY, {})
     if not isinstance(caches, dict):
-        raise ValueError(f"Scene {scene.scene_id!r}: meta[{CACHE_META_KEY!r}] must be a dict; got {type(caches).__name__}.")
+        raise ValueError(
+            f"Scene {scene.scene_id!r}: meta[{CACHE_META_KEY!r}] must be a dict; got {type(caches).__name__}."
+        )
     return caches
 
 
@@ -77,7 +81,11 @@ def cache_status(scene: Scene, probes: ProbeSet) -> str:
 
 def compute_cache(scene: Scene, probes: ProbeSet) -> np.ndarray:
     """Score every object with every probe and store the cache: ``[n_objects, n_probe_attributes]`` float32."""
-    S = probes.predict(build_inputs(scene, probes.input_kind)) if scene.n_objects else np.zeros((0, probes.n_attributes), np.float32)
+    S = (
+        probes.predict(build_inputs(scene, probes.input_kind))
+        if scene.n_objects
+        else np.zeros((0, probes.n_attributes), np.float32)
+    )
     return _store(scene, probes, S)
 
 
@@ -182,7 +190,12 @@ def remove_objects(scene: Scene, ids: Iterable[str]) -> np.ndarray:
         ids_before = scene.object_ids
         for name, info in meta.items():
             arr = scene.arrays.get(name)
-            if isinstance(info, dict) and arr is not None and arr.shape[0] == len(ids_before) and info.get("object_ids") == ids_before:
+            if (
+                isinstance(info, dict)
+                and arr is not None
+                and arr.shape[0] == len(ids_before)
+                and info.get("object_ids") == ids_before
+            ):
                 in_step.append(name)
     kept = scene.remove_objects(ids)
     for name in in_step:

@@ -34,7 +34,9 @@ class ProbeConfig:
 
     def __post_init__(self) -> None:
         if len(self.hidden) != 2 or any(not isinstance(h, int) or h < 1 for h in self.hidden):
-            raise ValueError(f"ProbeConfig.hidden must be two positive integers (paper: (256, 128)). Got {self.hidden!r}.")
+            raise ValueError(
+                f"ProbeConfig.hidden must be two positive integers (paper: (256, 128)). Got {self.hidden!r}."
+            )
         if len(self.dropout) != 2 or any(not 0.0 <= float(p) < 1.0 for p in self.dropout):
             raise ValueError(
                 f"ProbeConfig.dropout must be two probabilities in [0, 1) (paper: (0.3, 0.2)). Got {self.dropout!r}."

@@ -10,6 +10,8 @@ training time):
 Inference (:meth:`ProbeSet.predict`) is pure numpy: no torch import on the query path.
 """
 
+# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
+
 from __future__ import annotations
 
 import hashlib
@@ -99,14 +101,14 @@ class ProbeSet:
         if missing:
             raise ValueError(f"ProbeSet params miss {missing}; expected {list(_PARAM_NAMES)}.")
         self.params = {k: np.ascontiguousarray(self.params[k], dtype=np.float32) for k in _PARAM_NAMES}
-        a = len(self.attributes)
+        n_a = len(self.attributes)
         w1, w2, w3 = self.params["W1"], self.params["W2"], self.params["W3"]
-        if w1.ndim != 3 or w1.shape[0] != a:
-            raise ValueError(f"W1 must be [A={a}, d, h1]; got shape {w1.shape}.")
+        if w1.ndim != 3 or w1.shape[0] != n_a:
+            raise ValueError(f"W1 must be [A={n_a}, d, h1]; got shape {w1.shape}.")
         if w2.ndim != 3 or w3.ndim != 3:
             raise ValueError(f"W2 and W3 must be 3-d ([A, h1, h2] and [A, h2, 1]); got {w2.shape} and {w3.shape}.")
         h1, h2 = w1.shape[2], w2.shape[2]
-        expected = {"b1": (a, h1), "W2": (a, h1, h2), "b2": (a, h2), "W3": (a, h2, 1), "b3": (a, 1)}
+        expected = {"b1": (n_a, h1), "W2": (n_a, h1, h2), "b2": (n_a, h2), "W3": (n_a, h2, 1), "b3": (n_a, 1)}
         for k, shp in expected.items():
             if self.params[k].shape != shp:
                 raise ValueError(f"Probe parameter {k} must have shape {shp}; got {self.params[k].shape}.")
@@ -240,7 +242,9 @@ class ProbeSet:
 
         d = Path(directory)
         if not d.is_dir():
-            raise FileNotFoundError(f"Probe directory {str(d)!r} does not exist. Train probes with: frame probes train ...")
+            raise FileNotFoundError(
+                f"Probe directory {str(d)!r} does not exist. Train probes with: frame probes train ..."
+            )
         mpath, wpath = d / MANIFEST_FILE, d / WEIGHTS_FILE
         for p in (mpath, wpath):
             if not p.is_file():
@@ -254,7 +258,9 @@ class ProbeSet:
         if not isinstance(m, dict) or m.get("format") != "frame-probes":
             raise ValueError(f"{mpath} is not a frame probe manifest (missing 'format': 'frame-probes').")
         if m.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"{mpath}: unsupported format_version {m.get('format_version')!r}; this code reads {FORMAT_VERSION}.")
+            raise ValueError(
+                f"{mpath}: unsupported format_version {m.get('format_version')!r}; this code reads {FORMAT_VERSION}."
+            )
         required = ("attributes", "input_kind", "input_dim", "config", "hash")
         missing = [k for k in required if k not in m]
         if missing:
@@ -285,7 +291,8 @@ class ProbeSet:
             )
         return ps
 
-    def load_report(self, directory: str | os.PathLike[str]) -> dict[str, Any] | None:
+    @staticmethod
+    def load_report(directory: str | os.PathLike[str]) -> dict[str, Any] | None:
         """The validation report saved beside the probes (``report.json``), or None."""
         p = Path(directory) / REPORT_FILE
         if not p.is_file():

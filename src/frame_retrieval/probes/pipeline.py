@@ -1,5 +1,7 @@
 """Probe training and caching on stored data: a protocol's training pool and validation scenes, a memory root."""
 
+# ruff: noqa: N806  (math notation: X inputs, Y labels, S scores, W weights)
+
 from __future__ import annotations
 
 import logging
@@ -31,7 +33,11 @@ def _encoders_of(meta: Mapping[str, Any]) -> dict[str, str]:
 
 
 def collect_inputs(
-    store: Any, scene_ids: Sequence[str], kind: str, object_ids: Mapping[str, Sequence[str]] | None = None, progress: bool = False
+    store: Any,
+    scene_ids: Sequence[str],
+    kind: str,
+    object_ids: Mapping[str, Sequence[str]] | None = None,
+    progress: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
     """Stack probe inputs and labels over scenes.
 
@@ -43,14 +49,16 @@ def collect_inputs(
     Returns:
         (X ``[n, d]`` float32, Y ``[n, 47]`` int8, encoder ids).
     """
-    from tqdm.auto import tqdm
-
     import sys
+
+    from tqdm.auto import tqdm
 
     xs: list[np.ndarray] = []
     ys: list[np.ndarray] = []
     encoders: dict[str, str] = {}
-    for sid in tqdm(list(scene_ids), desc="loading scenes", disable=not (progress and sys.stderr.isatty()), leave=False):
+    for sid in tqdm(
+        list(scene_ids), desc="loading scenes", disable=not (progress and sys.stderr.isatty()), leave=False
+    ):
         scene = store.load(sid)
         X = build_inputs(scene, kind)
         Y = scene.label_matrix()
@@ -71,7 +79,9 @@ def _memory_root(protocol: Any, protocol_dir: Path, memory: str | os.PathLike[st
         return Path(memory)
     root = protocol.memory_root
     if root is None:
-        raise ValueError(f"The protocol in {protocol_dir} records no memory root; pass the memory directory explicitly (--memory DIR).")
+        raise ValueError(
+            f"The protocol in {protocol_dir} records no memory root; pass the memory directory explicitly (--memory DIR)."
+        )
     root = Path(root)
     if not root.is_absolute() and not root.exists() and (protocol_dir / root).exists():
         root = protocol_dir / root
@@ -109,7 +119,9 @@ def train_from_protocol(
     splits = protocol.splits
     train_ids = [s for s in splits["train"] if s in pool]
     X, Y, encoders = collect_inputs(store, train_ids, input_kind, pool, progress)
-    logger.info("training pool: %d objects from %d scenes, input %s d=%d", X.shape[0], len(train_ids), input_kind, X.shape[1])
+    logger.info(
+        "training pool: %d objects from %d scenes, input %s d=%d", X.shape[0], len(train_ids), input_kind, X.shape[1]
+    )
     t0 = time.perf_counter()
     probes = train_probes(
         X,
@@ -138,15 +150,18 @@ def train_from_protocol(
 
 
 def cache_memory(
-    memory: str | os.PathLike[str], probes_dir: str | os.PathLike[str], scene_ids: Sequence[str] | None = None, progress: bool = False
+    memory: str | os.PathLike[str],
+    probes_dir: str | os.PathLike[str],
+    scene_ids: Sequence[str] | None = None,
+    progress: bool = False,
 ) -> dict[str, int]:
     """Eager ingestion: compute (or update) every scene's score cache for the probes and save the scenes.
 
     Returns ``{"scenes": n, "objects": n, "computed": scenes whose cache was not already valid}``.
     """
-    from tqdm.auto import tqdm
-
     import sys
+
+    from tqdm.auto import tqdm
 
     from frame_retrieval.memory.store import MemoryStore
     from frame_retrieval.probes.cache import cache_status, ensure_cache

@@ -19,6 +19,8 @@ Only matmul summation order differs between the two paths, so scores agree to fl
 (``scripts/bench_probes.py`` measures it; ``tests/test_probes.py`` checks it).
 """
 
+# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
+
 from __future__ import annotations
 
 import hashlib
@@ -231,7 +233,10 @@ def train_probes(
     bar.close()
     logger.info("trained %d probes on %d objects (d=%d) in %.1fs", n_a, n, d, time.perf_counter() - t0)
 
-    out = {k: t.detach().numpy().astype(np.float32) for k, t in zip(("W1", "b1", "W2", "b2", "W3", "b3"), params, strict=True)}
+    out = {
+        k: t.detach().numpy().astype(np.float32)
+        for k, t in zip(("W1", "b1", "W2", "b2", "W3", "b3"), params, strict=True)
+    }
     out["W1"] = np.ascontiguousarray(out["W1"].transpose(1, 0, 2))  # [A, d, h1]
     return ProbeSet(
         attributes=attrs,
@@ -247,16 +252,17 @@ def train_probes(
 
 
 def _make_dropout_module(p: float, gen: torch.Generator) -> torch.nn.Module:
-    torch = _torch()
+    _torch()
+    from torch import nn
 
-    class GeneratorDropout(torch.nn.Module):  # type: ignore[misc, name-defined]
+    class GeneratorDropout(nn.Module):
         """Inverted dropout whose masks come from ``gen`` (so both training paths draw the same masks)."""
 
         def __init__(self) -> None:
             super().__init__()
             self.p = p
 
-        def forward(self, x: torch.Tensor) -> torch.Tensor:
+        def forward(self, x: Any) -> Any:
             if not self.training or self.p == 0:
                 return x
             return x * _dropout_mask(tuple(x.shape), self.p, gen)
@@ -299,21 +305,18 @@ def train_probe_single(
     p1, p2 = cfg.dropout
     gen = torch.Generator().manual_seed(attribute_seed(cfg.seed, attribute))
     w1, b1, w2, b2, w3, b3 = _init_params(d, h1, h2, gen)
+    lin1, lin2, lin3 = nn.Linear(d, h1), nn.Linear(h1, h2), nn.Linear(h2, 1)
     model = nn.Sequential(
-        nn.Linear(d, h1),
-        nn.ReLU(),
-        _make_dropout_module(p1, gen),
-        nn.Linear(h1, h2),
-        nn.ReLU(),
-        _make_dropout_module(p2, gen),
-        nn.Linear(h2, 1),
+        lin1, nn.ReLU(), _make_dropout_module(p1, gen), lin2, nn.ReLU(), _make_dropout_module(p2, gen), lin3
     )
     with torch.no_grad():
-        for layer, (w, b) in zip((model[0], model[3], model[6]), ((w1, b1), (w2, b2), (w3, b3)), strict=True):
+        for layer, (w, b) in zip((lin1, lin2, lin3), ((w1, b1), (w2, b2), (w3, b3)), strict=True):
             layer.weight.copy_(w.T)
             layer.bias.copy_(b)
     c = counts[attribute]
-    loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor([c["n_neg"] / c["n_pos"]], dtype=torch.float32), reduction="none")
+    loss_fn = nn.BCEWithLogitsLoss(
+        pos_weight=torch.tensor([c["n_neg"] / c["n_pos"]], dtype=torch.float32), reduction="none"
+    )
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
     g_data = torch.Generator().manual_seed(cfg.seed)
@@ -336,16 +339,14 @@ def train_probe_single(
         bar.update(1)
     bar.close()
     params = {
-        "W1": model[0].weight.detach().numpy().T[None],
-        "b1": model[0].bias.detach().numpy()[None],
-        "W2": model[3].weight.detach().numpy().T[None],
-        "b2": model[3].bias.detach().numpy()[None],
-        "W3": model[6].weight.detach().numpy().T[None],
-        "b3": model[6].bias.detach().numpy()[None],
+        "W1": lin1.weight.detach().numpy().T[None],
+        "b1": lin1.bias.detach().numpy()[None],
+        "W2": lin2.weight.detach().numpy().T[None],
+        "b2": lin2.bias.detach().numpy()[None],
+        "W3": lin3.weight.detach().numpy().T[None],
+        "b3": lin3.bias.detach().numpy()[None],
     }
-    return ProbeSet(
-        attributes=[attribute], input_kind=input_kind, params=params, config=cfg, counts={attribute: c}
-    )
+    return ProbeSet(attributes=[attribute], input_kind=input_kind, params=params, config=cfg, counts={attribute: c})
 
 
 def torch_predict(probes: ProbeSet, X: np.ndarray) -> np.ndarray:

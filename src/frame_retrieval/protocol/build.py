@@ -35,7 +35,15 @@ from typing import Any, Final
 import numpy as np
 
 from frame_retrieval.memory.model import Scene
-from frame_retrieval.protocol.model import PROTOCOL_KIND, PROTOCOL_VERSION, SPLITS, Pair, Protocol, ProtocolError
+from frame_retrieval.protocol.model import (
+    FORMATS,
+    PROTOCOL_KIND,
+    PROTOCOL_VERSION,
+    SPLITS,
+    Pair,
+    Protocol,
+    ProtocolError,
+)
 from frame_retrieval.protocol.paraphrase import N_FORMS, generate_all_query_forms, head_noun
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, COMPOSITIONS, Composition
 
@@ -50,7 +58,7 @@ RULES: Final[dict[str, str]] = {
     "n_test = max(1, floor(n*26/168 + 0.5)), n_train = n - n_val - n_test",
     "split_shuffle": "sorted scene ids shuffled by random.Random('frame-protocol:<seed>:<attempt>'); first n_train "
     "train, next n_val val, rest test; the first attempt meeting the unseen-attribute constraint is used",
-    "unseen_constraint": "every attribute of every unseen composition is a known positive of >= 1 training-pool "
+    "unseen_constraint": "every attribute of every unseen composition is a known positive of >= 1 train-scene "
     "object and >= 1 validation-scene object",
     "train_pool": "train-scene objects whose asset_id occurs in no val or test scene",
     "target": "every required attribute a known positive",
@@ -163,14 +171,13 @@ def split_scenes(
             "val": sorted(order[n_train : n_train + n_val]),
             "test": sorted(order[n_train + n_val :]),
         }
-        pools = train_pool_masks(infos, splits)
-        in_pool = np.zeros(len(cols), dtype=bool)
+        in_train = np.zeros(len(cols), dtype=bool)
         for s in splits["train"]:
-            in_pool |= _positive_attrs(infos[s].labels, pools[s])[cols]
+            in_train |= scene_has[s]
         in_val = np.zeros(len(cols), dtype=bool)
         for s in splits["val"]:
             in_val |= scene_has[s]
-        ok = in_pool & in_val
+        ok = in_train & in_val
         if ok.all():
             if attempt:
                 logger.info("scene split: attempt %d met the unseen-attribute constraint", attempt)
@@ -178,8 +185,8 @@ def split_scenes(
         failures += ~ok
     worst = sorted(zip(required, failures.tolist(), strict=True), key=lambda x: -x[1])[:5]
     raise ProtocolError(
-        f"No seeded split in {max_attempts} attempts puts every unseen-composition attribute in both the training "
-        f"pool and the validation scenes; most often missing: {', '.join(f'{a} ({n}x)' for a, n in worst)}. "
+        f"No seeded split in {max_attempts} attempts puts every unseen-composition attribute in both the train "
+        f"and the validation scenes; most often missing: {', '.join(f'{a} ({n}x)' for a, n in worst)}. "
         "Try another --seed, or use a larger memory."
     )
 
@@ -279,7 +286,18 @@ def build_protocol_from_scenes(
 
     train_objects = sum(infos[s].n_objects for s in splits["train"])
     pool_objects = int(sum(int(m.sum()) for m in pools.values()))
-    removed_assets = {a for s in splits["train"] for a, keep in zip(infos[s].asset_ids, pools[s], strict=True) if not keep}
+    removed_assets = {
+        a for s in splits["train"] for a, keep in zip(infos[s].asset_ids, pools[s], strict=True) if not keep
+    }
+    unseen_attrs = sorted({a for c in compositions if c.unseen for a in c.attributes}, key=ATTRIBUTE_INDEX.__getitem__)
+    in_pool = np.zeros(len(ATTRIBUTE_INDEX), dtype=bool)
+    for sid in splits["train"]:
+        in_pool |= _positive_attrs(infos[sid].labels, pools[sid])
+    missing_pool = [a for a in unseen_attrs if not in_pool[ATTRIBUTE_INDEX[a]]]
+    if missing_pool:
+        logger.warning(
+            "unseen-composition attributes with no positive in the asset-disjoint training pool: %s", missing_pool
+        )
     counts: dict[str, Any] = {
         "scenes": {sp: len(splits[sp]) for sp in SPLITS},
         "objects": {sp: sum(infos[s].n_objects for s in splits[sp]) for sp in SPLITS},
@@ -287,7 +305,11 @@ def build_protocol_from_scenes(
         "train_pool_removed_objects": train_objects - pool_objects,
         "train_pool_removed_share": round((train_objects - pool_objects) / train_objects, 6) if train_objects else 0.0,
         "train_pool_removed_assets": len(removed_assets),
-        "compositions": {"seen": sum(not c.unseen for c in compositions), "unseen": sum(c.unseen for c in compositions)},
+        "unseen_attributes_missing_from_pool": missing_pool,
+        "compositions": {
+            "seen": sum(not c.unseen for c in compositions),
+            "unseen": sum(c.unseen for c in compositions),
+        },
         "combinations": {sp: sum(p.split == sp for p in pairs) for sp in SPLITS},
         "query_scene_pairs": {sp: sum(p.n_pairs for p in pairs if p.split == sp) for sp in ("val", "test")},
         "query_forms": sum(len(f) for f in forms.values()),
@@ -312,13 +334,16 @@ def build_protocol_from_scenes(
         for c in compositions
     ]
     meta: dict[str, Any] = {
+        "format": FORMATS["protocol.json"],
         "version": PROTOCOL_VERSION,
         "kind": PROTOCOL_KIND,
         "seed": seed,
         "memory": memory,
         "split_attempt": attempt,
         "splits": splits,
-        "train_pool": {s: [o for o, keep in zip(infos[s].object_ids, pools[s], strict=True) if keep] for s in splits["train"]},
+        "train_pool": {
+            s: [o for o, keep in zip(infos[s].object_ids, pools[s], strict=True) if keep] for s in splits["train"]
+        },
         "scenes": {s: {"n_objects": infos[s].n_objects, "n_rooms": infos[s].n_rooms} for s in sorted(infos)},
         "counts": counts,
         "n_query_forms": N_FORMS,
@@ -372,7 +397,9 @@ def build_protocol(memory_root: str | Path, out: str | Path, seed: int = 0, **kw
         raise ProtocolError(f"Memory root {str(root)!r} holds no scenes.")
     infos = (
         SceneInfo.from_scene(sc)
-        for sc in tqdm(store.iter_scenes(), total=len(ids), desc="protocol", unit="scene", disable=not sys.stderr.isatty())
+        for sc in tqdm(
+            store.iter_scenes(), total=len(ids), desc="protocol", unit="scene", disable=not sys.stderr.isatty()
+        )
     )
     content_hash = store.content_hash() if hasattr(store, "content_hash") else None
     meta = dict(getattr(store, "meta", {}) or {})

@@ -4,10 +4,11 @@ A protocol directory holds:
 
 * ``protocol.json``: version, kind, seed, memory root + content hash, split scene ids, training pool object ids
   per train scene, per-scene summaries (objects, rooms), counts, the rules used.
-* ``compositions.json``: the 60 compositions (name, class, attributes, unseen, head noun).
+* ``compositions.json``: ``{format, version, compositions: [...]}``, the 60 compositions (name, class, attributes,
+  unseen, head noun).
 * ``pairs.jsonl``: one line per kept composition-scene combination (split, scene_id, composition, class, targets,
   near_misses, unknown, query_ids). Each query id on a val/test line is one query-scene pair.
-* ``queries.json``: composition -> list of ``{query_id, text, kind}``.
+* ``queries.json``: ``{format, version, queries: {composition: [{query_id, text, kind}, ...]}}``.
 
 See docs/protocol.md for every field. Files are written atomically and byte-deterministically.
 """
@@ -28,6 +29,12 @@ from frame_retrieval.protocol.paraphrase import QueryForm
 logger = logging.getLogger(__name__)
 
 PROTOCOL_VERSION: Final[int] = 1
+#: ``format`` of each top-level JSON document (the project convention: every document carries format + version).
+FORMATS: Final[dict[str, str]] = {
+    "protocol.json": "frame-protocol",
+    "compositions.json": "frame-protocol-compositions",
+    "queries.json": "frame-protocol-queries",
+}
 PROTOCOL_KIND: Final[str] = "fixed_split"  # a later k-fold protocol (issue 5) will use kind "kfold"
 SPLITS: Final[tuple[str, ...]] = ("train", "val", "test")
 PROTOCOL_FILES: Final[tuple[str, ...]] = ("protocol.json", "compositions.json", "pairs.jsonl", "queries.json")
@@ -206,11 +213,13 @@ class Protocol:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         _write_atomic(out / "protocol.json", _dumps(self.meta))
-        _write_atomic(out / "compositions.json", _dumps(self.compositions))
+        comps = {"format": FORMATS["compositions.json"], "version": PROTOCOL_VERSION, "compositions": self.compositions}
+        _write_atomic(out / "compositions.json", _dumps(comps))
         lines = "".join(json.dumps(p.to_json(), separators=(",", ":")) + "\n" for p in self.all_pairs)
         _write_atomic(out / "pairs.jsonl", lines)
         q = {name: [f.to_json() for f in forms] for name, forms in self.queries.items()}
-        _write_atomic(out / "queries.json", _dumps(q))
+        qdoc = {"format": FORMATS["queries.json"], "version": PROTOCOL_VERSION, "queries": q}
+        _write_atomic(out / "queries.json", _dumps(qdoc))
         self.root = out
         logger.info("wrote protocol to %s", out)
         return out
@@ -225,30 +234,22 @@ class Protocol:
         missing = [f for f in PROTOCOL_FILES if not (d / f).is_file()]
         if missing:
             raise ProtocolError(f"Protocol directory {str(d)!r} lacks {', '.join(missing)}. {hint}")
-        meta = _read_json(d / "protocol.json")
-        if not isinstance(meta, dict):
-            raise ProtocolError(f"{d / 'protocol.json'}: expected a JSON object, got {type(meta).__name__}.")
-        for key in ("version", "kind", "seed", "memory", "splits", "train_pool", "counts"):
-            if key not in meta:
-                raise ProtocolError(f"{d / 'protocol.json'}: missing field {key!r}. Rebuild the protocol. {hint}")
-        if meta["version"] != PROTOCOL_VERSION:
-            raise ProtocolError(
-                f"{d / 'protocol.json'}: protocol version {meta['version']!r}, this code reads version "
-                f"{PROTOCOL_VERSION}. Rebuild the protocol. {hint}"
-            )
+        meta = _read_document(
+            d / "protocol.json", ("version", "kind", "seed", "memory", "splits", "train_pool", "counts")
+        )
         if meta["kind"] != PROTOCOL_KIND:
             raise ProtocolError(
                 f"{d / 'protocol.json'}: protocol kind {meta['kind']!r} is not supported (allowed: {PROTOCOL_KIND!r})."
             )
         if not isinstance(meta["splits"], dict) or set(meta["splits"]) != set(SPLITS):
             raise ProtocolError(f"{d / 'protocol.json'}: 'splits' must have exactly the keys {', '.join(SPLITS)}.")
-        comps = _read_json(d / "compositions.json")
+        comps = _read_document(d / "compositions.json", ("compositions",))["compositions"]
         if not isinstance(comps, list) or not all(isinstance(c, dict) and "name" in c for c in comps):
             raise ProtocolError(f"{d / 'compositions.json'}: expected a list of composition objects with a 'name'.")
         names = {c["name"] for c in comps}
-        qraw = _read_json(d / "queries.json")
+        qraw = _read_document(d / "queries.json", ("queries",))["queries"]
         if not isinstance(qraw, dict):
-            raise ProtocolError(f"{d / 'queries.json'}: expected an object composition -> list of query forms.")
+            raise ProtocolError(f"{d / 'queries.json'}: 'queries' must map composition -> list of query forms.")
         queries: dict[str, list[QueryForm]] = {}
         for name, forms in qraw.items():
             if name not in names:
@@ -273,7 +274,9 @@ class Protocol:
                 try:
                     p = Pair.from_json(json.loads(line))
                 except json.JSONDecodeError as e:
-                    raise ProtocolError(f"{where}: not valid JSON ({e.msg}). The file is corrupt; rebuild it.") from None
+                    raise ProtocolError(
+                        f"{where}: not valid JSON ({e.msg}). The file is corrupt; rebuild it."
+                    ) from None
                 except (KeyError, TypeError, AttributeError) as e:
                     raise ProtocolError(f"{where}: missing or malformed field ({e}). Rebuild the protocol.") from None
                 if p.split not in SPLITS:
@@ -293,6 +296,25 @@ class Protocol:
 
 def _dumps(obj: Any) -> str:
     return json.dumps(obj, indent=2, ensure_ascii=False) + "\n"
+
+
+def _read_document(path: Path, fields: tuple[str, ...]) -> dict[str, Any]:
+    """Read a top-level JSON document and check its ``format``, ``version`` and required ``fields``."""
+    doc = _read_json(path)
+    hint = "Rebuild it with: frame protocol build --world WORLD_DIR --out DIR"
+    if not isinstance(doc, dict):
+        raise ProtocolError(f"{path}: expected a JSON object, got {type(doc).__name__}. {hint}")
+    want = FORMATS[path.name]
+    if doc.get("format") != want:
+        raise ProtocolError(f"{path}: 'format' is {doc.get('format')!r}, expected {want!r}. {hint}")
+    if doc.get("version") != PROTOCOL_VERSION:
+        raise ProtocolError(
+            f"{path}: protocol version {doc.get('version')!r}, this code reads version {PROTOCOL_VERSION}. {hint}"
+        )
+    missing = [f for f in fields if f not in doc]
+    if missing:
+        raise ProtocolError(f"{path}: missing field(s) {', '.join(missing)}. {hint}")
+    return doc
 
 
 def _read_json(path: Path) -> Any:
@@ -317,4 +339,13 @@ def _write_atomic(path: Path, text: str) -> None:
         raise
 
 
-__all__ = ["PROTOCOL_FILES", "PROTOCOL_KIND", "PROTOCOL_VERSION", "SPLITS", "Pair", "Protocol", "ProtocolError"]
+__all__ = [
+    "FORMATS",
+    "PROTOCOL_FILES",
+    "PROTOCOL_KIND",
+    "PROTOCOL_VERSION",
+    "SPLITS",
+    "Pair",
+    "Protocol",
+    "ProtocolError",
+]

@@ -21,6 +21,7 @@ that pass it, and the tests run the checker over all 600 forms.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import re
 import zlib
@@ -205,19 +206,32 @@ SURFACE_FORMS: Final[dict[str, SurfaceForms]] = {
         adj=("glossy", "shiny"),
         post=("with a glossy surface", "with a glossy finish", "with a shiny finish"),
         ind_adj=("lustrous",),
-        ind_post=("with a reflective sheen", "with a polished sheen", "that catches the light", "with a gleaming finish"),
+        ind_post=(
+            "with a reflective sheen",
+            "with a polished sheen",
+            "that catches the light",
+            "with a gleaming finish",
+        ),
     ),
     "roughness_matte": SurfaceForms(
         adj=("matte",),
         post=("with a matte finish", "with a matte surface"),
         ind_adj=("non-reflective",),
-        ind_post=("with a dull, non-reflective finish", "with a surface that has no shine", "with a flat, unpolished finish"),
+        ind_post=(
+            "with a dull, non-reflective finish",
+            "with a surface that has no shine",
+            "with a flat, unpolished finish",
+        ),
     ),
     # metallicity
     "metallic": SurfaceForms(
         adj=("metallic",),
         post=("with a metallic finish", "with a metallic look", "with a metallic surface"),
-        ind_post=("with a bright metallic lustre", "whose surface has a metallic gleam", "with a finish that has a metallic shine"),
+        ind_post=(
+            "with a bright metallic lustre",
+            "whose surface has a metallic gleam",
+            "with a finish that has a metallic shine",
+        ),
     ),
     # articulatability
     "articulatable": SurfaceForms(
@@ -251,8 +265,9 @@ TEMPLATES: Final[tuple[str, ...]] = (
 
 #: The prompt's banned words (allowed only inside the head noun).
 BANNED_WORDS: Final[frozenset[str]] = frozenset(
-    {"scene", "scenes", "room", "rooms", "view", "here", "nearby", "hanging", "compartment", "compartments", "wall", "walls"}
-)
+    {"scene", "scenes", "room", "rooms", "view", "here", "nearby", "hanging", "compartment", "compartments",
+     "wall", "walls"}
+)  # fmt: skip
 COLOUR_WORDS: Final[frozenset[str]] = frozenset(
     {
         "red", "orange", "yellow", "green", "blue", "purple", "violet", "pink", "brown", "black", "white", "grey",
@@ -424,7 +439,7 @@ def _noun_phrases(noun: HeadNoun, adjs: list[str], posts: list[str]) -> tuple[st
         # "of ..." before "with ..." before "that/whose ..."; "and" only between two phrases of the same shape
         ordered = sorted(posts, key=lambda p: _POST_ORDER.get(p.split()[0], 1))
         tail = ordered[0]
-        for prev, nxt in zip(ordered, ordered[1:], strict=False):
+        for prev, nxt in itertools.pairwise(ordered):
             tail += (" and " if prev.split()[0] == nxt.split()[0] else " ") + nxt
         core = f"{core} {tail}"
     core = core.replace("{be}", be)
@@ -493,7 +508,9 @@ def generate_query_forms(composition: Composition) -> list[QueryForm]:
     try:
         n_direct, n_indirect = FORMS_PER_CLASS[composition.cls]
     except KeyError:
-        raise ValueError(f"Unknown composition class {composition.cls!r}; allowed: {sorted(FORMS_PER_CLASS)}.") from None
+        raise ValueError(
+            f"Unknown composition class {composition.cls!r}; allowed: {sorted(FORMS_PER_CLASS)}."
+        ) from None
     offset = zlib.crc32(composition.name.encode("utf-8")) % len(TEMPLATES)
     texts: list[tuple[str, QueryKind]] = []
     seen: set[str] = set()

@@ -72,7 +72,11 @@ def protocol_stats(protocol: Protocol, store: Any | None = None) -> dict[str, An
     }
     table2 = {
         row: {
-            col: {"ours": ours2[row][col], "paper": PAPER_TABLE2[row][col], "ratio": _ratio(ours2[row][col], PAPER_TABLE2[row][col])}
+            col: {
+                "ours": ours2[row][col],
+                "paper": PAPER_TABLE2[row][col],
+                "ratio": _ratio(ours2[row][col], PAPER_TABLE2[row][col]),
+            }
             for col in TABLE2_COLUMNS
         }
         for row in PAPER_TABLE2
@@ -119,7 +123,7 @@ def _fmt(x: float | None, digits: int) -> str:
     if x is None:
         return "-"
     if digits == 0:
-        return f"{int(round(x)):,}"
+        return f"{round(x):,}"
     return f"{x:,.{digits}f}"
 
 

@@ -622,9 +622,9 @@ class Asset:
 
 
 #: catalogue scale per world size (share of each category's full asset count).
-CATALOGUE_SCALE: dict[str, float] = {"full": 1.0, "small": 0.35}
+CATALOGUE_SCALE: dict[str, float] = {"full": 2.0, "small": 0.5}
 #: Zipf exponent of asset popularity within a category.
-POPULARITY_EXPONENT = 1.05
+POPULARITY_EXPONENT = 0.7
 #: probability that a part's shader name names no material.
 OPAQUE_SHADER_RATE = 0.18
 

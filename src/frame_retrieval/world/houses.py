@@ -23,6 +23,12 @@ logger = logging.getLogger(__name__)
 
 ROOM_HEIGHT = 2.7
 
+#: raw categories that are (after the attributes synonym table) vocabulary fine categories.
+VOCAB_CATEGORIES = frozenset(
+    ("chair", "table", "picture", "couch", "cabinet", "ceiling_lamp", "chest_of_drawers", "mirror", "bed", "potted_plant",
+     "shelves", "table_lamp", "stool", "curtain", "counter", "wardrobe", "floor_lamp", "wall_lamp", "carpet")
+)
+
 #: Item template: (category, mean count, allowed sub-types or None, placement).
 #: placement: "floor", "against" (floor, against a wall), "wall", "ceiling", "on:<cat>|<cat>" (on top of one of
 #: those categories in the room), "set:<n>" (a set of n of one asset around the last placed table).
@@ -106,6 +112,18 @@ ROOM_TEMPLATES: dict[str, tuple[Item, ...]] = {
     ),
 }
 
+#: Per-category multipliers on the template means, set once so that per-house category frequencies land near
+#: the paper's validation positive counts (HSSD homes: about 46% of objects in the 19 vocabulary categories, the
+#: rest small decor, kitchenware, appliances and bathroom fixtures). Categories not listed keep 1.0.
+RATE_SCALE: dict[str, float] = {
+    "table": 1.45, "carpet": 1.25, "couch": 1.43, "chest_of_drawers": 1.43, "curtain": 0.75, "ceiling_lamp": 0.81,
+    "cabinet": 0.89, "potted_plant": 0.84, "mirror": 0.88, "table_lamp": 1.2, "floor_lamp": 1.3, "wardrobe": 1.2,
+    "counter": 1.18, "bed": 1.12, "toilet": 0.83, "sink": 0.83, "bathtub": 0.83, "shower": 0.83,
+    "cushion": 1.3, "book": 1.5,
+}
+#: Multiplier for out-of-vocabulary distractor categories not listed in :data:`RATE_SCALE`.
+OOV_RATE_SCALE = 2.1
+
 #: (room type, base count, probability of one more); the mean is about 5.25 rooms per house.
 ROOM_PLAN: tuple[tuple[str, int, float], ...] = (
     ("living_room", 1, 0.0),
@@ -176,6 +194,13 @@ class AssetPicker:
         return pool[int(rng.choice(len(pool), p=w / w.sum()))]
 
 
+def rate_scale(category: str) -> float:
+    """The multiplier applied to a category's template means (see :data:`RATE_SCALE`)."""
+    if category in RATE_SCALE:
+        return RATE_SCALE[category]
+    return 1.0 if category in VOCAB_CATEGORIES else OOV_RATE_SCALE
+
+
 def _bbox_size(asset: Asset, rotate: bool) -> tuple[float, float, float]:
     w, d, h = asset.dims
     return (d, w, h) if rotate else (w, d, h)
@@ -216,7 +241,7 @@ def _place_room(
                 size = _bbox_size(asset, bool(rng.random() < 0.5))
                 add(Placed(new_id(), asset, room_id, (cx, cy, size[2] / 2), size, "floor"))
             continue
-        count = int(rng.poisson(mean))
+        count = int(rng.poisson(mean * rate_scale(category)))
         if count == 0:
             continue
         # matching pieces (twin nightstands, a pair of armchairs) share one asset half the time

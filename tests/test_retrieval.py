@@ -1,0 +1,148 @@
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from frame_retrieval.memory.model import ObjectNode, Scene
+from frame_retrieval.probes import ProbeSet, cache_name, ensure_cache
+from frame_retrieval.retrieval import (
+    NOTE_NO_PROBE,
+    NOTE_NOTHING_RECOGNISED,
+    answer_from_scores,
+    rank,
+    retrieve,
+    score_objects,
+)
+
+
+@dataclass
+class D:
+    weights: dict[str, float] = field(default_factory=dict)
+    exclusions: dict[str, float] = field(default_factory=dict)
+
+
+COLS = ["cat_chair", "mat_wood", "mat_metal"]
+S = np.array(
+    [
+        [0.9, 0.2, 0.8],  # o0
+        [0.8, 0.9, 0.1],  # o1
+        [0.1, 0.9, 0.3],  # o2
+    ],
+    dtype=np.float32,
+)
+IDS = ["o0", "o1", "o2"]
+
+
+def test_score_rule_hand_computed() -> None:
+    d = D(weights={"cat_chair": 1.0, "mat_wood": 0.5})
+    # o0: (0.9 + 0.1) / 1.5 ; o1: (0.8 + 0.45) / 1.5 ; o2: (0.1 + 0.45) / 1.5
+    np.testing.assert_allclose(score_objects(S, COLS, d), [1.0 / 1.5, 1.25 / 1.5, 0.55 / 1.5], rtol=1e-6)
+    a = answer_from_scores(S, COLS, IDS, d)
+    assert [r.object_id for r in a.ranked] == ["o1", "o0", "o2"]
+    assert a.ranked[0].evidence == pytest.approx({"cat_chair": 0.8, "mat_wood": 0.9})
+    assert a.note == "" and a.dropped == []
+
+
+def test_score_rule_with_exclusion_hand_computed() -> None:
+    d = D(weights={"cat_chair": 1.0}, exclusions={"mat_metal": 1.0})
+    # o0: (0.9 + 0.2) / 2 = 0.55 ; o1: (0.8 + 0.9) / 2 = 0.85 ; o2: (0.1 + 0.7) / 2 = 0.4
+    np.testing.assert_allclose(score_objects(S, COLS, d), [0.55, 0.85, 0.4], rtol=1e-6)
+    a = answer_from_scores(S, COLS, IDS, d)
+    assert [r.object_id for r in a.ranked] == ["o1", "o0", "o2"]
+    assert a.exclusions == {"mat_metal": 1.0} and a.ranked[0].evidence["mat_metal"] == pytest.approx(0.1)
+    # no exclusion: exactly the paper's rule
+    assert np.array_equal(score_objects(S, COLS, D(weights={"cat_chair": 1.0})), S[:, 0].astype(np.float64))
+
+
+def test_ties_are_broken_by_row_index() -> None:
+    tied = np.array([[0.5], [0.7], [0.5], [0.7], [0.5]], dtype=np.float32)
+    a = answer_from_scores(tied, ["cat_chair"], [f"o{i}" for i in range(5)], D(weights={"cat_chair": 1.0}))
+    assert [r.row for r in a.ranked] == [1, 3, 0, 2, 4]
+    assert list(rank(np.array([0.2, 0.2, 0.2]))) == [0, 1, 2]
+
+
+def test_empty_weights_rank_nothing() -> None:
+    a = answer_from_scores(S, COLS, IDS, D())
+    assert a.ranked == [] and a.note == NOTE_NOTHING_RECOGNISED
+    with pytest.raises(ValueError, match="nothing to score"):
+        score_objects(S, COLS, D())
+
+
+def test_attributes_without_probe_are_reported_and_dropped() -> None:
+    a = answer_from_scores(S, COLS, IDS, D(weights={"cat_chair": 1.0, "mat_leather": 1.0}))
+    assert a.dropped == ["mat_leather"] and "mat_leather" in a.note
+    assert a.weights == {"cat_chair": 1.0} and [r.object_id for r in a.ranked] == ["o0", "o1", "o2"]
+    b = answer_from_scores(S, COLS, IDS, D(weights={"mat_leather": 1.0}))
+    assert b.ranked == [] and NOTE_NO_PROBE in b.note
+
+
+def test_top_k_and_json() -> None:
+    a = answer_from_scores(S, COLS, IDS, D(weights={"mat_wood": 1.0}), top_k=2, scene_id="s")
+    assert [r.object_id for r in a.ranked] == ["o1", "o2"]
+    js = json.loads(json.dumps(a.to_json()))
+    assert js["ranked"][0]["evidence"] == {"mat_wood": pytest.approx(0.9)} and js["scene_id"] == "s"
+    with pytest.raises(ValueError, match="top_k"):
+        answer_from_scores(S, COLS, IDS, D(weights={"mat_wood": 1.0}), top_k=0)
+
+
+def _probes(attrs: list[str], d: int) -> ProbeSet:
+    rng = np.random.default_rng(0)
+    k = len(attrs)
+    p = {
+        "W1": rng.normal(size=(k, d, 8)),
+        "b1": np.zeros((k, 8)),
+        "W2": rng.normal(size=(k, 8, 4)),
+        "b2": np.zeros((k, 4)),
+        "W3": rng.normal(size=(k, 4, 1)),
+        "b3": np.zeros((k, 1)),
+    }
+    return ProbeSet(attributes=attrs, input_kind="vis", params=p)
+
+
+def _scene(n: int = 7, d: int = 5) -> Scene:
+    rng = np.random.default_rng(1)
+    return Scene(
+        scene_id="s1",
+        objects=[ObjectNode(object_id=f"o{i}", asset_id=f"a{i}", category="Chair") for i in range(n)],
+        arrays={"visual": rng.normal(size=(n, d)).astype(np.float32)},
+    )
+
+
+def test_retrieve_eager_equals_lazy() -> None:
+    p = _probes(["cat_chair", "mat_wood", "mat_metal", "metallic"], 5)
+    d = D(weights={"cat_chair": 1.0, "metallic": 0.5}, exclusions={"mat_wood": 0.7})
+    s = _scene()
+    eager = retrieve(s, p, d)
+    assert cache_name(p) in s.arrays
+    lazy = retrieve(_scene(), p, d, lazy=True)
+    assert [r.object_id for r in eager.ranked] == [r.object_id for r in lazy.ranked]
+    np.testing.assert_allclose([r.score for r in eager.ranked], [r.score for r in lazy.ranked], atol=1e-6)
+
+
+def test_cli_query_with_oracle_backend(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from frame_retrieval.cli.main import app
+    from frame_retrieval.memory.store import MemoryStore
+
+    p = _probes(["cat_chair", "mat_fabric", "super_seating_furniture"], 5)
+    p.save(tmp_path / "probes")
+    store = MemoryStore.create(tmp_path / "mem", {"source": "test"})
+    s = _scene()
+    ensure_cache(s, p)
+    store.save(s)
+    args = ["query", "--memory", str(tmp_path / "mem"), "--probes", str(tmp_path / "probes"), "--scene", "s1"]
+    r = CliRunner().invoke(app, [*args, "fabric_chair", "--backend", "oracle", "--top", "3", "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert len(out["ranked"]) == 3 and set(out["ranked"][0]["evidence"]) == {"cat_chair", "mat_fabric"}
+    scores = [x["score"] for x in out["ranked"]]
+    assert scores == sorted(scores, reverse=True)
+    r = CliRunner().invoke(app, [*args, "fabric_chair", "--backend", "oracle", "--lazy"])
+    assert r.exit_code == 0 and "o" in r.stdout and "cat_chair=" in r.stdout
+    r = CliRunner().invoke(app, [*args.copy()[:-1], "nope", "fabric_chair", "--backend", "oracle"])
+    assert r.exit_code != 0
