@@ -112,6 +112,7 @@ def run_bench(
     out: str | Path,
     config: BenchConfig | None = None,
     on_method: Callable[[str, str], None] | None = None,
+    fold: int | None = None,
 ) -> list[ResultFile]:
     """Fit and evaluate ``methods`` on a protocol; write ``out/<method>/<split>.json``; return the new results.
 
@@ -121,6 +122,10 @@ def run_bench(
         out: the results folder (also holds ``probes/``, the probe cache shared by FRAME variants).
         config: run settings.
         on_method: callback ``(method, status)`` for progress messages (``"fit"``, ``"skip"``, ``"done"``, ...).
+        fold: the fold number when ``protocol_dir`` is one fold of a k-fold protocol (recorded in the results).
+
+    Objects whose target status is unknown for a pair (``Pair.unknown``: real data with missing labels) are left
+    out of that pair's ranking before scoring the metrics, so a method is neither rewarded nor punished for them.
     """
     from frame_retrieval.memory.store import MemoryStore
     from frame_retrieval.methods.registry import get_method, get_spec
@@ -151,7 +156,7 @@ def run_bench(
                                                       "text_encoder": resources["text_encoder"].name,
                                                       "max_scenes": cfg.max_scenes})}
 
-    todo = {(m.method, m.split) for m in missing(names, cfg.splits, out, hashes_of)} if cfg.only_missing else {
+    todo = {(m.method, m.split) for m in missing(names, cfg.splits, out, hashes_of, folds=(fold,))} if cfg.only_missing else {
         (n, s) for n in names for s in cfg.splits
     }
     seen = tuple(protocol.seen_compositions)
@@ -195,7 +200,7 @@ def run_bench(
             reason = f"needs {', '.join(sorted(unmet))}, which this memory/configuration does not provide"
             note(name, f"skipped: {reason}")
             for split in splits:
-                res = ResultFile(meta=ResultMeta(split=split, skipped=reason, **meta_common), rows=[])
+                res = ResultFile(meta=ResultMeta(split=split, skipped=reason, fold=fold, **meta_common), rows=[])
                 save_result(res, out)
                 produced.append(res)
             continue
@@ -211,24 +216,26 @@ def run_bench(
             rows = []
             total = sum(p.n_pairs for p in pairs)
             t1 = time.perf_counter()
-            with _progress(total, cfg.progress, f"{name} [{split}]") as bar:
+            with _Progress(total, cfg.progress, f"{name} [{split}]") as bar:
                 for pair in pairs:
                     sc = scene(pair.scene_id)
+                    drop = set(pair.unknown)
                     for qid in pair.query_ids:
                         text = protocol.query(qid).text
                         rr = method.rank(sc, text, pair.composition)
-                        rows.append(make_row(pair.scene_id, pair.composition, pair.cls, qid, rr.object_ids,
+                        ranked = [o for o in rr.object_ids if o not in drop] if drop else rr.object_ids
+                        rows.append(make_row(pair.scene_id, pair.composition, pair.cls, qid, ranked,
                                              pair.targets, rr.decompose_ms, rr.score_ms, query=text))
                         bar.update(1)
             extra = {"fit_seconds": round(fit_s, 3), "eval_seconds": round(time.perf_counter() - t1, 3)}
-            res = ResultFile(meta=ResultMeta(split=split, extra=extra, **meta_common), rows=rows)
+            res = ResultFile(meta=ResultMeta(split=split, extra=extra, fold=fold, **meta_common), rows=rows)
             save_result(res, out)
             produced.append(res)
             note(name, f"{split}: {len(rows)} query-scene pairs")
     return produced
 
 
-class _progress:
+class _Progress:
     """A tqdm bar as a context manager that is silent off a terminal."""
 
     def __init__(self, total: int, enabled: bool, desc: str) -> None:

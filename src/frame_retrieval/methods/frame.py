@@ -121,9 +121,7 @@ class FrameRetriever:
 
         self.probes_ = fit_probes(train, self.input_kind, train.seed, bool(train.config.get("progress", False)))
         shared = train.resources.get("decomposer")
-        if self.decomposer == "lexicon" and shared is not None and getattr(shared, "name", "") == "lexicon":
-            self.decomposer_ = shared
-        elif self.decomposer == "llm" and shared is not None and getattr(shared, "name", "") == "llm":
+        if shared is not None and getattr(shared, "name", "") == self.decomposer:
             self.decomposer_ = shared
         else:
             self.decomposer_ = get_decomposer(self.decomposer)

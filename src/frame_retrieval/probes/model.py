@@ -114,6 +114,7 @@ class ProbeSet:
                 raise ValueError(f"Probe parameter {k} must have shape {shp}; got {self.params[k].shape}.")
         self._column = {att: i for i, att in enumerate(self.attributes)}
         self._hash: str | None = None
+        self._w1_dah: np.ndarray | None = None  # W1 as [d, A, h1], built once for one-GEMM layer 1
 
     # ------------------------------------------------------------------ properties
     @property
@@ -187,17 +188,21 @@ class ProbeSet:
                 f"Check that the memory's arrays match the probes' input kind and encoder."
             )
         p = self.params
+        if self._w1_dah is None:
+            self._w1_dah = np.ascontiguousarray(p["W1"].transpose(1, 0, 2))
         if attributes is None:
-            w1, b1, w2, b2, w3, b3 = (p[k] for k in _PARAM_NAMES)
+            b1, w2, b2, w3, b3 = (p[k] for k in _PARAM_NAMES[1:])
+            w1_dah = self._w1_dah
         else:
             idx = np.array([self.column(a) for a in attributes], dtype=np.int64)
-            w1, b1, w2, b2, w3, b3 = (p[k][idx] for k in _PARAM_NAMES)
-        k, d, h1 = w1.shape
+            b1, w2, b2, w3, b3 = (p[k][idx] for k in _PARAM_NAMES[1:])
+            w1_dah = self._w1_dah[:, idx, :]
+        d, k, h1 = w1_dah.shape
         n = X.shape[0]
         if n == 0 or k == 0:
             return np.zeros((n, k), dtype=np.float32)
         # layer 1 as one GEMM: [n, d] @ [d, k*h1]
-        w1cat = np.ascontiguousarray(w1.transpose(1, 0, 2)).reshape(d, k * h1)
+        w1cat = w1_dah.reshape(d, k * h1)
         h = (X @ w1cat).reshape(n, k, h1).transpose(1, 0, 2) + b1[:, None, :]  # [k, n, h1]
         np.maximum(h, 0.0, out=h)
         h = np.matmul(h, w2) + b2[:, None, :]  # [k, n, h2]

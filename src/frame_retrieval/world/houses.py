@@ -119,7 +119,8 @@ RATE_SCALE: dict[str, float] = {
     "table": 1.45, "carpet": 1.25, "couch": 1.43, "chest_of_drawers": 1.43, "curtain": 0.75, "ceiling_lamp": 0.81,
     "cabinet": 0.89, "potted_plant": 0.84, "mirror": 0.88, "table_lamp": 1.2, "floor_lamp": 1.3, "wardrobe": 1.2,
     "counter": 1.18, "bed": 1.12, "toilet": 0.83, "sink": 0.83, "bathtub": 0.83, "shower": 0.83,
-    "cushion": 1.3, "book": 1.5,
+    "cushion": 1.0, "book": 1.1, "cup": 1.2, "bottle": 1.2, "plate": 1.2, "candle": 1.2, "figurine": 1.4, "bowl": 1.2,
+    "towel": 1.4, "blanket": 1.4, "radiator": 3.0, "refrigerator": 1.0, "bench": 3.0, "ottoman": 2.5, "coat_rack": 3.0,
 }
 #: Multiplier for out-of-vocabulary distractor categories not listed in :data:`RATE_SCALE`.
 OOV_RATE_SCALE = 2.1

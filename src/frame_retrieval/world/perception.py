@@ -43,13 +43,13 @@ class PerceptionConfig:
     Salience (``s_*``) scales a concept family's share of the embedding; corruption rates are per asset.
     """
 
-    s_category: float = 1.0
-    s_subtype: float = 0.55
-    p_category_confusion: float = 0.12
-    s_material: float = 0.45
+    s_category: float = 0.8
+    s_subtype: float = 0.4
+    p_category_confusion: float = 0.3
+    s_material: float = 0.3
     material_area_power: float = 0.6
-    p_material_omit: float = 0.3
-    p_material_confuse: float = 0.3
+    p_material_omit: float = 0.4
+    p_material_confuse: float = 0.45
     s_size: float = 0.55
     s_shape: float = 0.45
     size_perception_sd: float = 0.18
@@ -62,7 +62,7 @@ class PerceptionConfig:
     p_articulation_false: float = 0.04
     s_colour: float = 0.45
     s_style: float = 0.35
-    appearance_noise: float = 0.55
+    appearance_noise: float = 0.9
     view_noise: float = 0.12
     projection_gain: float = 1.4
     modality_gap: float = 0.35
