@@ -6,8 +6,6 @@ Prints the max |score difference| between the two paths and the speed-up of the 
     python scripts/bench_probes.py --n 12000 --d 1152 --epochs 2 --attributes 47
 """
 
-# ruff: noqa: N806  (math notation: X inputs, Y labels, S scores)
-
 from __future__ import annotations
 
 import argparse
@@ -41,25 +39,32 @@ def main() -> None:
     ap.add_argument("--attributes", type=int, default=47)
     ap.add_argument("--epochs", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--dtype", default="float32", choices=["float32", "float64"], help="float64 isolates rounding effects"
+    )
     args = ap.parse_args()
     X, Y = synthetic_problem(args.n, args.d, args.attributes, args.seed)
     cfg = ProbeConfig(epochs=args.epochs, seed=args.seed)
     t0 = time.perf_counter()
-    batched = train_probes(X, Y, cfg)
+    batched = train_probes(X, Y, cfg, dtype=args.dtype)
     t_batched = time.perf_counter() - t0
     S = batched.predict(X)
     t_single = 0.0
-    max_diff = 0.0
+    diffs = []
     for j, a in enumerate(batched.attributes):
         t0 = time.perf_counter()
-        single = train_probe_single(X, Y[:, ATTRIBUTES.index(a)], a, cfg)
+        single = train_probe_single(X, Y[:, ATTRIBUTES.index(a)], a, cfg, dtype=args.dtype)
         t_single += time.perf_counter() - t0
-        max_diff = max(max_diff, float(np.abs(single.predict(X)[:, 0] - S[:, j]).max()))
-    print(f"problem: n={args.n} d={args.d} attributes={len(batched.attributes)} epochs={args.epochs} (synthetic)")
+        diffs.append(np.abs(single.predict(X)[:, 0] - S[:, j]))
+    diff = np.concatenate(diffs)
+    print(
+        f"problem: n={args.n} d={args.d} attributes={len(batched.attributes)} epochs={args.epochs} "
+        f"dtype={args.dtype} (synthetic)"
+    )
     print(f"batched training:      {t_batched:8.2f} s")
     print(f"independent training:  {t_single:8.2f} s  ({len(batched.attributes)} loops)")
     print(f"speed-up:              {t_single / t_batched:8.2f} x")
-    print(f"max |score difference| {max_diff:.3g}")
+    print(f"|score difference|: max {diff.max():.3g}, p99 {np.percentile(diff, 99):.3g}, median {np.median(diff):.3g}")
 
 
 if __name__ == "__main__":

@@ -11,8 +11,6 @@ The scene and probes are random (latency does not depend on the weights' values)
 quote it.
 """
 
-# ruff: noqa: N806  (math notation: X inputs, Y labels, S scores)
-
 from __future__ import annotations
 
 import argparse

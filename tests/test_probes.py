@@ -1,4 +1,3 @@
-# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores)
 from __future__ import annotations
 
 import json

@@ -8,8 +8,6 @@ numerator and ``w_e`` to the denominator. With no exclusion this is exactly the 
 Ranking is deterministic: score descending, ties broken by row index (the scene's object order).
 """
 
-# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
-
 from __future__ import annotations
 
 import logging

@@ -33,7 +33,8 @@ from __future__ import annotations
 import json
 import logging
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -286,6 +287,7 @@ def render_report(
     probe_reports: ProbeReports = None,
     split: str = "test",
     make_plots: bool = True,
+    compositions: Collection[str] | None = None,
 ) -> dict[str, Any]:
     """Render ``report.md``, ``report.json`` and the two PNGs from the result files in ``results_dir``.
 
@@ -297,6 +299,8 @@ def render_report(
         split: the split of the main table (the paper reports ``"test"``); other splits appear under
             ``other_splits``.
         make_plots: write the PNGs (off for figure-only use).
+        compositions: score only the rows of these compositions (e.g. the headline or the material compositions
+            of a k-fold real-data run); result files left with no rows are ignored. None = every row.
 
     Returns:
         The report's JSON object (see the module docstring).
@@ -304,6 +308,10 @@ def render_report(
     results_dir = Path(results_dir)
     out = Path(out_dir) if out_dir is not None else results_dir
     files = load_results(results_dir)
+    if compositions is not None:
+        keep = set(compositions)
+        filtered = [replace(f, rows=[r for r in f.rows if r.composition in keep]) for f in files]
+        files = [f for f in filtered if f.meta.skipped or f.rows]
     if not files:
         raise FileNotFoundError(f"No result files under {results_dir}; run `frame bench --out {results_dir}` first.")
 

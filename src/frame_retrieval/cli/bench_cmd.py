@@ -108,6 +108,17 @@ def bench(
             only_missing=not rerun,
             progress=progress,
         )
+        from frame_retrieval.protocol.kfold import is_kfold_protocol
+
+        if is_kfold_protocol(proto):  # issue 5: one run per fold, one report (mean ± std over folds)
+            from frame_retrieval.bench.kfold import kfold_json, run_kfold_bench
+
+            krep = run_kfold_bench(proto, names, results, cfg, on_method=lambda m, s: typer.echo(f"[{m}] {s}", err=True))
+            if as_json:
+                print_json({**kfold_json(krep), "results": str(results)})
+            else:
+                typer.echo((Path(results) / "report.md").read_text())
+            return
         run_bench(proto, names, results, cfg, on_method=lambda m, s: typer.echo(f"[{m}] {s}", err=True))
         rep = render_report(results, probe_reports=probe_reports_in(results) or None)
     except (ValueError, FileNotFoundError, EncoderError) as exc:

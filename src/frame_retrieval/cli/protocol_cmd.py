@@ -17,6 +17,10 @@ def build(
     world: Path | None = typer.Option(None, "--world", help="A world directory (= a scene memory root)."),
     memory: Path | None = typer.Option(None, "--memory", help="A scene memory root (same as --world)."),
     seed: int = typer.Option(0, "--seed", help="Split seed."),
+    folds: int | None = typer.Option(
+        None, "--folds", help="Build a k-fold protocol by house with K folds (small real sets, e.g. hssd-mini: 5)."
+    ),
+    val_scenes: int = typer.Option(1, "--val-scenes", help="With --folds: validation houses per fold."),
 ) -> None:
     """Build the protocol (split, training pool, pairs, query forms) from labelled scene memories."""
     from frame_retrieval.protocol import build_protocol
@@ -26,6 +30,9 @@ def build(
     root = world if world is not None else memory
     if root is None:
         fail("Missing the scene memories: pass --world DIR (a world built by `frame world build`) or --memory DIR.")
+    if folds is not None:
+        _build_kfold(root, out, folds, seed, val_scenes)
+        return
     try:
         path = build_protocol(root, out, seed=seed)
     except (ValueError, OSError) as e:  # ProtocolError, the store's MemoryFormatError, unreadable files
@@ -40,6 +47,30 @@ def build(
         f"{c['combinations']['train']} training units; the training pool drops {c['train_pool_removed_objects']} "
         f"train objects of {c['objects']['train']}."
     )
+
+
+def _build_kfold(root: Path, out: Path, folds: int, seed: int, val_scenes: int) -> None:
+    from frame_retrieval.protocol.kfold import KFoldProtocol, build_kfold_protocol
+
+    try:
+        path = build_kfold_protocol(root, out, folds=folds, seed=seed, val_scenes=val_scenes)
+    except (ValueError, OSError) as e:
+        fail(str(e))
+    kp = KFoldProtocol.load(path)
+    ev = kp.meta["evaluated_compositions"]
+    typer.echo(
+        f"k-fold protocol written to {path}: {kp.n_folds} folds over {kp.meta['houses']} houses; evaluated "
+        f"compositions: {len(ev['headline'])} headline, {len(ev['material'])} material."
+    )
+    for f in kp.meta["per_fold"]:
+        sp = f["splits"]
+        typer.echo(
+            f"  fold {f['fold']}: test {', '.join(sp['test'])}; {len(sp['train'])} train / {len(sp['val'])} val "
+            f"houses; {f['test_pairs']} test pairs ({len(f['evaluated_compositions']['headline'])} headline + "
+            f"{len(f['evaluated_compositions']['material'])} material compositions); pool "
+            f"{f['train_pool_objects']} objects; {len(f['dropped_attributes'])} attributes dropped (< "
+            f"{kp.meta['min_positives']} positives): {', '.join(f['dropped_attributes']) or 'none'}"
+        )
 
 
 @app.command("stats")

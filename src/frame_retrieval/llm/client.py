@@ -8,10 +8,10 @@ LLM baselines share it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
-import socket
 import time
 import urllib.error
 import urllib.request
@@ -137,7 +137,7 @@ class LLMClient:
         api_key: str | None = None,
         timeout_s: float = 60.0,
         max_retries: int = 3,
-        cache_dir: str | os.PathLike[str] | None | bool = False,
+        cache_dir: str | os.PathLike[str] | bool | None = False,
         backoff_s: float = 1.0,
     ) -> LLMClient:
         """Build a client from arguments, falling back to the environment.
@@ -205,10 +205,8 @@ class LLMClient:
                 if exc.code in _RETRY_STATUS and attempt <= self.max_retries:
                     ra = exc.headers.get("Retry-After") if exc.headers else None
                     if ra:
-                        try:
+                        with contextlib.suppress(ValueError):
                             delay = min(30.0, max(delay, float(ra)))
-                        except ValueError:
-                            pass
                     logger.warning("LLM endpoint returned HTTP %s; retry %d/%d in %.2fs", exc.code, attempt, self.max_retries, delay)
                     self.stats.retries += 1
                     time.sleep(delay)
@@ -221,9 +219,9 @@ class LLMClient:
                 }.get(exc.code, "")
                 tries = f" after {attempt} attempt(s)" if attempt > 1 else ""
                 raise LLMHTTPError(f"LLM endpoint {self.url} returned HTTP {exc.code}{tries}: {detail.strip()}{hint}", exc.code) from exc
-            except (TimeoutError, socket.timeout, urllib.error.URLError, ConnectionError) as exc:
+            except (TimeoutError, urllib.error.URLError, ConnectionError) as exc:
                 reason = exc.reason if isinstance(exc, urllib.error.URLError) else exc
-                is_timeout = isinstance(reason, TimeoutError | socket.timeout) or "timed out" in str(reason)
+                is_timeout = isinstance(reason, TimeoutError) or "timed out" in str(reason)
                 if attempt <= self.max_retries:
                     logger.warning("LLM request failed (%s); retry %d/%d in %.2fs", reason, attempt, self.max_retries, delay)
                     self.stats.retries += 1

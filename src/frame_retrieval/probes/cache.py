@@ -7,8 +7,6 @@ a cache of other probes is never used, and a cache whose objects no longer match
 rows only for the objects it lacks (objects removed are dropped; new ones are scored).
 """
 
-# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
-
 from __future__ import annotations
 
 import logging

@@ -10,8 +10,6 @@ training time):
 Inference (:meth:`ProbeSet.predict`) is pure numpy: no torch import on the query path.
 """
 
-# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
-
 from __future__ import annotations
 
 import hashlib

@@ -1,7 +1,5 @@
 """Probe training and caching on stored data: a protocol's training pool and validation scenes, a memory root."""
 
-# ruff: noqa: N806  (math notation: X inputs, Y labels, S scores, W weights)
-
 from __future__ import annotations
 
 import logging

@@ -1,7 +1,5 @@
 """Probe validation report: per-attribute and per-family average precision beside the paper's figures."""
 
-# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
-
 from __future__ import annotations
 
 import math

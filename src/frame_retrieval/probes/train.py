@@ -19,8 +19,6 @@ Only matmul summation order differs between the two paths, so scores agree to fl
 (``scripts/bench_probes.py`` measures it; ``tests/test_probes.py`` checks it).
 """
 
-# ruff: noqa: N803, N806  (math notation: X inputs, Y labels, S scores, W weights)
-
 from __future__ import annotations
 
 import hashlib
@@ -121,10 +119,17 @@ def _init_params(d: int, h1: int, h2: int, gen: torch.Generator) -> list[torch.T
     return out
 
 
-def _dropout_mask(shape: tuple[int, ...], p: float, gen: torch.Generator) -> torch.Tensor:
+def _dropout_mask(shape: tuple[int, ...], p: float, gen: torch.Generator, dtype: Any = None) -> torch.Tensor:
     """Inverted-dropout multiplier ``shape``: 0 with probability p, else 1/(1-p)."""
     torch = _torch()
-    return (torch.rand(*shape, generator=gen) >= p).to(torch.float32) * (1.0 / (1.0 - p))
+    return (torch.rand(*shape, generator=gen) >= p).to(dtype or torch.float32) * (1.0 / (1.0 - p))
+
+
+def _torch_dtype(dtype: str) -> Any:
+    torch = _torch()
+    if dtype not in ("float32", "float64"):
+        raise ValueError(f"dtype must be 'float32' (default) or 'float64' (for exactness checks); got {dtype!r}.")
+    return torch.float64 if dtype == "float64" else torch.float32
 
 
 def _progress(total: int, enabled: bool, desc: str) -> Any:
@@ -142,6 +147,7 @@ def train_probes(
     input_kind: str = "vis",
     encoders: dict[str, str] | None = None,
     extra: dict[str, Any] | None = None,
+    dtype: str = "float32",
 ) -> ProbeSet:
     """Train one probe per eligible attribute, all in one batched model.
 
@@ -153,6 +159,7 @@ def train_probes(
         input_kind: the input kind recorded in the manifest (``"vis"``, ``"vt"``, ``"t"``).
         encoders: encoder ids of the inputs, recorded in the manifest.
         extra: provenance recorded in the manifest.
+        dtype: training precision; ``"float64"`` only to check exact agreement with :func:`train_probe_single`.
 
     Returns:
         A :class:`ProbeSet` over the attributes with >= ``config.min_positives`` known positives.
@@ -161,6 +168,7 @@ def train_probes(
     import torch.nn.functional as F
 
     cfg = config or ProbeConfig()
+    tdt = _torch_dtype(dtype)
     X, Y = _check_xy(X, Y, N_ATTRIBUTES)
     attrs, counts, skipped = eligible_attributes(Y, cfg.min_positives)
     for a, why in skipped.items():
@@ -177,19 +185,19 @@ def train_probes(
     n_a = len(attrs)
 
     Yk = Y[:, cols]
-    y_t = torch.from_numpy((Yk == 1).astype(np.float32).T.copy())  # [A, n]
-    m_t = torch.from_numpy((Yk != -1).astype(np.float32).T.copy())  # [A, n]
+    y_t = torch.from_numpy((Yk == 1).astype(np.float32).T.copy()).to(tdt)  # [A, n]
+    m_t = torch.from_numpy((Yk != -1).astype(np.float32).T.copy()).to(tdt)  # [A, n]
     n_pos = np.array([counts[a]["n_pos"] for a in attrs], dtype=np.float64)
     n_neg = np.array([counts[a]["n_neg"] for a in attrs], dtype=np.float64)
-    pos_weight = torch.from_numpy((n_neg / n_pos).astype(np.float32))[:, None]  # [A, 1]
-    X_t = torch.from_numpy(X)
+    pos_weight = torch.from_numpy((n_neg / n_pos).astype(np.float32))[:, None].to(tdt)  # [A, 1]
+    X_t = torch.from_numpy(X).to(tdt)
 
     gens = [torch.Generator().manual_seed(attribute_seed(cfg.seed, a)) for a in attrs]
     per = [_init_params(d, h1, h2, g) for g in gens]
-    params = [torch.stack([pa[i] for pa in per]).requires_grad_(True) for i in range(6)]
+    params = [torch.stack([pa[i] for pa in per]).to(tdt).requires_grad_(True) for i in range(6)]
     params[5] = params[5].detach().reshape(n_a, 1).requires_grad_(True)  # b3 [A, 1]
     # W1 is held as [d, A, h1] so that layer 1 is one GEMM [b, d] @ [d, A*h1] with no weight copy per step
-    params[0] = torch.stack([pa[0] for pa in per], dim=1).contiguous().requires_grad_(True)
+    params[0] = torch.stack([pa[0] for pa in per], dim=1).to(tdt).contiguous().requires_grad_(True)
     W1, b1, W2, b2, W3, b3 = params
     opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
@@ -211,9 +219,9 @@ def train_probes(
                 m1, m2 = [], []
                 for g in gens:
                     if p1 > 0:
-                        m1.append(_dropout_mask((b, h1), p1, g))
+                        m1.append(_dropout_mask((b, h1), p1, g, tdt))
                     if p2 > 0:
-                        m2.append(_dropout_mask((b, h2), p2, g))
+                        m2.append(_dropout_mask((b, h2), p2, g, tdt))
             if p1 > 0:
                 h = h * torch.stack(m1)
             h = torch.relu(torch.bmm(h, W2) + b2[:, None, :])
@@ -265,7 +273,7 @@ def _make_dropout_module(p: float, gen: torch.Generator) -> torch.nn.Module:
         def forward(self, x: Any) -> Any:
             if not self.training or self.p == 0:
                 return x
-            return x * _dropout_mask(tuple(x.shape), self.p, gen)
+            return x * _dropout_mask(tuple(x.shape), self.p, gen, x.dtype)
 
     return GeneratorDropout()
 
@@ -278,6 +286,7 @@ def train_probe_single(
     progress: bool = False,
     *,
     input_kind: str = "vis",
+    dtype: str = "float32",
 ) -> ProbeSet:
     """Reference implementation: train one attribute's probe alone with a plain ``nn.Sequential`` loop.
 
@@ -294,6 +303,7 @@ def train_probe_single(
     from torch import nn
 
     cfg = config or ProbeConfig()
+    tdt = _torch_dtype(dtype)
     X, yy = _check_xy(X, y, None)
     if yy.ndim != 1:
         raise ValueError(f"y must be [n] labels of one attribute; got shape {yy.shape}.")
@@ -313,16 +323,17 @@ def train_probe_single(
         for layer, (w, b) in zip((lin1, lin2, lin3), ((w1, b1), (w2, b2), (w3, b3)), strict=True):
             layer.weight.copy_(w.T)
             layer.bias.copy_(b)
+    model.to(tdt)
     c = counts[attribute]
     loss_fn = nn.BCEWithLogitsLoss(
-        pos_weight=torch.tensor([c["n_neg"] / c["n_pos"]], dtype=torch.float32), reduction="none"
+        pos_weight=torch.tensor([c["n_neg"] / c["n_pos"]], dtype=torch.float32).to(tdt), reduction="none"
     )
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
     g_data = torch.Generator().manual_seed(cfg.seed)
-    X_t = torch.from_numpy(X)
-    y_t = torch.from_numpy((yy == 1).astype(np.float32))
-    m_t = torch.from_numpy((yy != -1).astype(np.float32))
+    X_t = torch.from_numpy(X).to(tdt)
+    y_t = torch.from_numpy((yy == 1).astype(np.float32)).to(tdt)
+    m_t = torch.from_numpy((yy != -1).astype(np.float32)).to(tdt)
     model.train()
     bar = _progress(cfg.epochs, progress, f"probe {attribute}")
     for _epoch in range(cfg.epochs):
@@ -339,12 +350,12 @@ def train_probe_single(
         bar.update(1)
     bar.close()
     params = {
-        "W1": lin1.weight.detach().numpy().T[None],
-        "b1": lin1.bias.detach().numpy()[None],
-        "W2": lin2.weight.detach().numpy().T[None],
-        "b2": lin2.bias.detach().numpy()[None],
-        "W3": lin3.weight.detach().numpy().T[None],
-        "b3": lin3.bias.detach().numpy()[None],
+        "W1": lin1.weight.detach().float().numpy().T[None],
+        "b1": lin1.bias.detach().float().numpy()[None],
+        "W2": lin2.weight.detach().float().numpy().T[None],
+        "b2": lin2.bias.detach().float().numpy()[None],
+        "W3": lin3.weight.detach().float().numpy().T[None],
+        "b3": lin3.bias.detach().float().numpy()[None],
     }
     return ProbeSet(attributes=[attribute], input_kind=input_kind, params=params, config=cfg, counts={attribute: c})
 

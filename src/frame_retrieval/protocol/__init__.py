@@ -3,6 +3,8 @@ answerable composition-scene combinations with targets and near-misses, and 10 f
 
 Build it with :func:`build_protocol` (from a memory root) or :func:`build_protocol_from_scenes` (store-agnostic),
 read it back with :meth:`Protocol.load`, and compare it with the paper with :func:`protocol_stats`.
+Small real sets use the k-fold protocol (:func:`build_kfold_protocol`, :class:`KFoldProtocol`): one ordinary
+fixed-split protocol per fold of houses.
 """
 
 from __future__ import annotations
@@ -14,6 +16,12 @@ from frame_retrieval.protocol.build import (
     classify_objects,
     split_scenes,
     split_sizes,
+)
+from frame_retrieval.protocol.kfold import (
+    KFoldProtocol,
+    build_kfold_protocol,
+    build_kfold_protocol_from_scenes,
+    is_kfold_protocol,
 )
 from frame_retrieval.protocol.model import PROTOCOL_VERSION, SPLITS, Pair, Protocol, ProtocolError
 from frame_retrieval.protocol.paraphrase import (
@@ -28,11 +36,14 @@ from frame_retrieval.protocol.stats import protocol_stats, render_stats_text
 __all__ = [
     "PROTOCOL_VERSION",
     "SPLITS",
+    "KFoldProtocol",
     "Pair",
     "Protocol",
     "ProtocolError",
     "QueryForm",
     "SceneInfo",
+    "build_kfold_protocol",
+    "build_kfold_protocol_from_scenes",
     "build_protocol",
     "build_protocol_from_scenes",
     "check_query_form",
@@ -40,6 +51,7 @@ __all__ = [
     "generate_all_query_forms",
     "generate_query_forms",
     "head_noun",
+    "is_kfold_protocol",
     "protocol_stats",
     "render_stats_text",
     "split_scenes",

@@ -232,6 +232,11 @@ class Protocol:
         if not d.is_dir():
             raise ProtocolError(f"Protocol directory {str(d)!r} does not exist. {hint}")
         missing = [f for f in PROTOCOL_FILES if not (d / f).is_file()]
+        if missing and (d / "kfold.json").is_file():
+            raise ProtocolError(
+                f"{str(d)!r} is a k-fold protocol (kfold.json): load it with KFoldProtocol.load, or one fold with "
+                f"Protocol.load('{d}/fold0'). `frame bench --protocol {d}` runs every fold."
+            )
         if missing:
             raise ProtocolError(f"Protocol directory {str(d)!r} lacks {', '.join(missing)}. {hint}")
         meta = _read_document(

@@ -28,6 +28,7 @@ attribute gets empty weights and the note ``"no recognised attribute"``.
 
 from __future__ import annotations
 
+import itertools
 import re
 import unicodedata
 from collections.abc import Iterable
@@ -224,10 +225,6 @@ def _match(tokens: list[str]) -> list[_Item]:
     return items
 
 
-def _next_index(items: list[_Item], i: int) -> int | None:
-    return i + 1 if i + 1 < len(items) else None
-
-
 def _resolve_nouns(items: list[_Item]) -> None:
     """Noun-position checks, compound modifiers, and "a little"/"kind of" before a property."""
     n = len(items)
@@ -253,7 +250,6 @@ def _resolve_nouns(items: list[_Item]) -> None:
 def _apply_scopes(items: list[_Item]) -> None:
     """Drop location attributes and nouns inside "with"/"for" phrases."""
     scope: str | None = None
-    n = len(items)
     prev_content: _Item | None = None
     for i, it in enumerate(items):
         k = it.kind
@@ -280,16 +276,20 @@ def _apply_scopes(items: list[_Item]) -> None:
                     it.attrs = ("mat_mirror",)  # "a wardrobe with a mirror" names a mirror part
                 else:
                     it.dropped = True
-        if it.kind not in ("filler",):
+        if it.kind != "filler":
             prev_content = it
-    del n
 
 
 def _introduces_property(items: list[_Item], i: int) -> bool:
-    """``in`` + (no determiner | a/an) + property, not followed by a room word: a property, not a location."""
+    """``in`` + (no determiner | a/an) + up to two other words + property, not followed by a room word: a property
+    ("in leather", "in a soft grey fabric", "in tanned hide"), not a location ("in the kitchen")."""
     j = i + 1
     if j < len(items) and items[j].text in ("a", "an"):
         j += 1
+    skipped = 0
+    while j < len(items) and items[j].kind == "word" and skipped < 2:
+        j += 1
+        skipped += 1
     if j >= len(items) or items[j].kind != "attr" or items[j].is_category:
         return False
     k = j + 1
@@ -409,7 +409,7 @@ def _or_groups(items: list[_Item], live: list[int]) -> list[list[int]]:
     """Chains of positive mentions joined by "or" (only commas, "or", "either" and articles between)."""
     groups: list[list[int]] = []
     cur: list[int] = []
-    for a, b in zip(live, live[1:], strict=False):
+    for a, b in itertools.pairwise(live):
         between = items[a + 1 : b]
         has_or = any(x.kind == "coord" and x.text == "or" for x in between)
         only = all(x.kind in ("comma", "coord") or x.text in ("a", "an", "the", "either", "one") for x in between)
@@ -440,8 +440,7 @@ def _assemble(items: list[_Item], oov: list[str]) -> Decomposition:
         attrs = [items[g].attrs[0] for g in group]
         supers = {_super_of(a) for a in attrs}
         if all(items[g].is_category for g in group) and len(supers) == 1 and None not in supers:
-            sup = next(iter(supers))
-            assert sup is not None
+            sup = next(iter(supers)) or ""
             replace[group[0]] = (sup,)
             for g in group[1:]:
                 replace[g] = ()
@@ -455,8 +454,7 @@ def _assemble(items: list[_Item], oov: list[str]) -> Decomposition:
     has_stated_material = False
     for i in live:
         it = items[i]
-        attrs = replace.get(i, it.attrs)
-        for a in attrs:
+        for a in replace.get(i, it.attrs):
             if it.negated:
                 if a in _ROUGHNESS_ANTONYM:  # "not shiny" states matte
                     b = _ROUGHNESS_ANTONYM[a]
@@ -474,9 +472,9 @@ def _assemble(items: list[_Item], oov: list[str]) -> Decomposition:
             weights[a] = max(weights.get(a, 0.0), w)
     # a fine category makes its own super category redundant
     for a in list(weights):
-        sup = FINE_TO_SUPER.get(a)
-        if sup is not None and sup in weights:
-            del weights[sup]
+        redundant = FINE_TO_SUPER.get(a)
+        if redundant is not None and redundant in weights:
+            del weights[redundant]
     for a in list(exclusions):
         if a in weights:
             del exclusions[a]

@@ -210,7 +210,7 @@ ATTRIBUTE_PHRASES: Final[dict[str, tuple[str, ...]]] = {
     "mat_mirror": (
         "mirrored", "mirror glass", "mirrored glass", "made of mirror", "mirror panel", "mirror panels",
         "mirrored surface", "mirror fronted", "with a mirror", "with mirror", "with mirrors", "mirror surface",
-        "mirror door", "mirror doors", "mirrored front", "with a mirrored",
+        "mirror door", "mirror doors", "mirrored front",
     ),
     "mat_leather": (
         "leather", "leathers", "faux leather", "leatherette", "pleather", "suede", "nubuck", "hide", "rawhide",
@@ -245,7 +245,7 @@ ATTRIBUTE_PHRASES: Final[dict[str, tuple[str, ...]]] = {
         "metallic", "metallic finish", "metallic sheen", "metallic look", "metallic looking", "metal look",
         "metal looking", "metal finish", "metal effect", "metallic effect", "metallic lustre", "metallic luster",
         "metallic shine", "chrome", "chromed", "chrome plated", "chrome finish", "metallic coating",
-        "metallic surface", "metallic paint", "metallic sheen finish", "with a metallic",
+        "metallic surface", "metallic paint", "metallic sheen finish",
     ),
     # --- articulation --------------------------------------------------------------------------------------------
     "articulatable": (

@@ -160,7 +160,7 @@ class LLMDecomposer:
         timeout_s: float = 60.0,
         max_retries: int = 3,
         backoff_s: float = 1.0,
-        cache_dir: str | os.PathLike[str] | None | bool = None,
+        cache_dir: str | os.PathLike[str] | bool | None = None,
         client: LLMClient | None = None,
         max_tokens: int = 400,
     ) -> None:

@@ -98,9 +98,8 @@ def read_world_meta(world_dir: str | os.PathLike[str]) -> dict[str, Any]:
 def _prepare_out(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise WorldError(f"The output path '{out}' is a file; pass a folder (it is created if missing).")
-    if out.is_dir() and any(out.iterdir()) and not is_world(out):
-        if not force:
-            raise WorldError(
+    if out.is_dir() and any(out.iterdir()) and not is_world(out) and not force:
+        raise WorldError(
                 f"The output folder '{out}' is not empty and holds no embedded world; refusing to write into it. "
                 "Choose an empty or new folder, or pass force=True (CLI: --force) to write the world there anyway."
             )
@@ -222,7 +221,7 @@ def build_world(
         s = np.zeros(text_dim, dtype=np.float64)
         for t, w in conc[aid]:
             s += w * phrase_vecs[pidx[t]]
-        s /= max(np.linalg.norm(s), 1e-12)
+        s /= max(float(np.linalg.norm(s)), 1e-12)
         g = np.random.default_rng([seed, 6, index_of[aid]]).standard_normal(text_dim) / np.sqrt(text_dim)
         base[j] = s + cfg.appearance_noise * g
     row_of = {aid: j for j, aid in enumerate(used)}
@@ -231,7 +230,7 @@ def build_world(
 
     # 4. scenes
     world_meta = {"world": WORLD_NAME, "seed": seed, "size": size, "version": GENERATOR_VERSION, "synthetic": True}
-    store = MemoryStore.create(out_p, {**world_meta, "source": WORLD_NAME, "encoder": enc.name})
+    store = MemoryStore.create(out_p, {**world_meta, "source": WORLD_NAME, "encoder": enc.name, "text_encoder": enc.name})
     n_objects = 0
     for i, h in enumerate(_bar(houses, progress, desc="scenes", unit="scene")):
         rows = np.array([row_of[p.asset.asset_id] for p in h.objects], dtype=np.int64)
@@ -260,7 +259,7 @@ def build_world(
             arrays={"visual": visual, "text": np.ascontiguousarray(text, dtype=np.float32)},
             edges=[Edge(a, r, b) for a, r, b in h.edges],
             rooms=[Room(rid, rtype) for rid, rtype, _ in h.rooms],
-            meta={**world_meta, "house_style": h.style},
+            meta={**world_meta, "house_style": h.style, "text_encoder": enc.name},
         )
         store.save(scene)
         n_objects += len(objs)

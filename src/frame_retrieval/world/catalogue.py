@@ -626,7 +626,7 @@ CATALOGUE_SCALE: dict[str, float] = {"full": 2.0, "small": 0.5}
 #: Zipf exponent of asset popularity within a category.
 POPULARITY_EXPONENT = 0.7
 #: probability that a part's shader name names no material.
-OPAQUE_SHADER_RATE = 0.18
+OPAQUE_SHADER_RATE = 0.35
 
 
 def _pick(rng: np.random.Generator, weights: list[float]) -> int:
@@ -684,7 +684,7 @@ def build_catalogue(rng: np.random.Generator, size: str) -> list[Asset]:
     scale = CATALOGUE_SCALE[size]
     assets: list[Asset] = []
     for spec in CATEGORIES:
-        n = max(4, int(round(spec.n_assets * scale)))
+        n = max(4, round(spec.n_assets * scale))
         for rank in range(n):
             assets.append(_make_asset(rng, spec, len(assets), rank))
     logger.info("catalogue: %d assets over %d categories", len(assets), len(CATEGORIES))

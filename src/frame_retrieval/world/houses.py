@@ -123,7 +123,7 @@ RATE_SCALE: dict[str, float] = {
     "towel": 1.4, "blanket": 1.4, "radiator": 3.0, "refrigerator": 1.0, "bench": 3.0, "ottoman": 2.5, "coat_rack": 3.0,
 }
 #: Multiplier for out-of-vocabulary distractor categories not listed in :data:`RATE_SCALE`.
-OOV_RATE_SCALE = 2.1
+OOV_RATE_SCALE = 2.35
 
 #: (room type, base count, probability of one more); the mean is about 5.25 rooms per house.
 ROOM_PLAN: tuple[tuple[str, int, float], ...] = (

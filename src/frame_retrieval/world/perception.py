@@ -46,15 +46,15 @@ class PerceptionConfig:
     s_category: float = 0.8
     s_subtype: float = 0.4
     p_category_confusion: float = 0.3
-    s_material: float = 0.3
+    s_material: float = 0.14
     material_area_power: float = 0.6
     p_material_omit: float = 0.4
-    p_material_confuse: float = 0.45
-    s_size: float = 0.55
-    s_shape: float = 0.45
-    size_perception_sd: float = 0.18
-    s_finish: float = 0.45
-    roughness_perception_sd: float = 0.12
+    p_material_confuse: float = 0.6
+    s_size: float = 0.75
+    s_shape: float = 0.65
+    size_perception_sd: float = 0.15
+    s_finish: float = 0.35
+    roughness_perception_sd: float = 0.15
     s_metallic: float = 0.6
     metallic_perception_sd: float = 0.12
     s_articulation: float = 0.55
@@ -210,7 +210,8 @@ class VisualProjection:
         """Write the parameters as safetensors (``weight``, ``offset``) with gain, gap and ``meta`` as metadata."""
         from safetensors.numpy import save
 
-        md = {"gain": repr(self.gain), "gap": repr(self.gap), "meta": json.dumps(meta, sort_keys=True)}
+        # one metadata key only: safetensors writes metadata in hash-map order, so several keys would break byte-identity
+        md = {"tower": json.dumps({"gain": self.gain, "gap": self.gap, "meta": meta}, sort_keys=True)}
         data = save({"weight": self.weight, "offset": self.offset}, metadata=md)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -232,10 +233,10 @@ class VisualProjection:
             md = f.metadata() or {}
             w = f.get_tensor("weight")
             off = f.get_tensor("offset")
-        for k in ("gain", "gap", "meta"):
-            if k not in md:
-                raise ValueError(f"'{path}' is not a text-tower file of the embedded world (no '{k}' metadata). Rebuild the world.")
-        return cls(w, off, float(md["gain"]), float(md["gap"])), json.loads(md["meta"])
+        if "tower" not in md:
+            raise ValueError(f"'{path}' is not a text-tower file of the embedded world (no 'tower' metadata). Rebuild the world.")
+        doc = json.loads(md["tower"])
+        return cls(w, off, float(doc["gain"]), float(doc["gap"])), dict(doc["meta"])
 
 
 class VisualTextTower:

@@ -1,0 +1,33 @@
+"""Shared fixtures: the small embedded world, built once per test session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def world_cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A sentence-embedding cache shared by every world built in this session (rebuilds are cheap)."""
+    return tmp_path_factory.mktemp("world-embedding-cache")
+
+
+@pytest.fixture(scope="session")
+def small_world(tmp_path_factory: pytest.TempPathFactory, world_cache_dir: Path) -> Path:
+    """The small embedded world (``--size small --seed 0``), built once per session; returns its folder.
+
+    The folder is a memory root (``MemoryStore(path)``) with ``world.json``, ``assets.json`` and the text tower.
+    """
+    from frame_retrieval.world import build_world
+
+    out = tmp_path_factory.mktemp("small-world") / "world"
+    return build_world("small", 0, out, cache_dir=world_cache_dir)
+
+
+@pytest.fixture(scope="session")
+def small_protocol(tmp_path_factory: pytest.TempPathFactory, small_world: Path) -> Path:
+    """The protocol built on :func:`small_world` (seed 0); returns its folder."""
+    from frame_retrieval.protocol import build_protocol
+
+    return build_protocol(small_world, tmp_path_factory.mktemp("small-protocol") / "protocol", seed=0)
