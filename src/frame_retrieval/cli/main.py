@@ -7,7 +7,16 @@ import os
 
 import typer
 
-from frame_retrieval.cli import bench_cmd, decompose_cmd, import_cmd, probes_cmd, protocol_cmd, query_cmd, world_cmd
+from frame_retrieval.cli import (
+    bench_cmd,
+    decompose_cmd,
+    import_cmd,
+    probes_cmd,
+    protocol_cmd,
+    query_cmd,
+    serve_cmd,
+    world_cmd,
+)
 
 app = typer.Typer(
     name="frame",
@@ -23,6 +32,7 @@ app.add_typer(import_cmd.app, name="import", help="Import real scene data into s
 app.add_typer(bench_cmd.app, name="bench", help="Run the paper's evaluation end to end.")
 decompose_cmd.register(app)
 query_cmd.register(app)
+serve_cmd.register(app)
 
 
 def main() -> None:

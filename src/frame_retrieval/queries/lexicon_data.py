@@ -31,7 +31,7 @@ ATTRIBUTE_PHRASES: Final[dict[str, tuple[str, ...]]] = {
         "!wingback", "!wingback chair", "!wing chair", "!folding chair", "!highchair", "!high chair",
     ),
     "cat_table": (
-        "!table", "!desk", "!writing desk", "!coffee table", "!side table", "!end table", "!dining table",
+        "!table", "!coffee table", "!side table", "!end table", "!dining table",
         "!console table", "!lamp table", "!bedside table", "!night table", "!work table", "!worktable",
     ),
     "cat_picture": (
@@ -124,6 +124,8 @@ ATTRIBUTE_PHRASES: Final[dict[str, tuple[str, ...]]] = {
         "support furniture", "supporting furniture", "something to put things on", "something to place things on",
         "something to set things on", "surface to put things on", "surface to place things on",
         "piece of support furniture", "furniture for putting things on",
+        # a desk is support furniture but not a table (same rule as frame_retrieval.attributes.categories)
+        "!desk", "!writing desk",
     ),
     "super_floor_covering": (
         "floor covering", "floor coverings", "floor cover", "floorcovering", "covering for the floor",

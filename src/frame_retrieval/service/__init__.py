@@ -1,1 +1,109 @@
-"""service."""
+"""The FRAME HTTP service (FastAPI + uvicorn, optional: ``pip install 'frame-retrieval[service]'``).
+
+Python::
+
+    from frame_retrieval.service import create_app
+    app = create_app("world/", "probes/")            # a FastAPI app; run it with any ASGI server
+
+    from frame_retrieval.service import FrameService  # the same engine without HTTP (numpy only)
+    FrameService("world/", "probes/").query("house_000", "a wooden table", top_k=3)
+
+Shell: ``frame serve --memory world/ --probes probes/`` (binds to 127.0.0.1:8000). Endpoints: docs/service.md.
+Importing this package needs neither fastapi nor uvicorn; :func:`create_app` and :func:`serve` import them and
+fail with the install hint when they are missing.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+from frame_retrieval.service.core import (
+    BackendUnavailableError,
+    FrameService,
+    RequestFieldError,
+    ServiceError,
+    UnknownSceneError,
+)
+from frame_retrieval.service.server import DEFAULT_HOST, DEFAULT_PORT, exposure_warning, is_loopback
+
+if TYPE_CHECKING:
+    from fastapi import FastAPI
+
+INSTALL_HINT = "Install it with: pip install 'frame-retrieval[service]'"
+
+
+def require_service_dependencies() -> None:
+    """Raise ImportError with the install hint when fastapi, pydantic or uvicorn is missing."""
+    for module in ("fastapi", "pydantic", "uvicorn"):
+        try:
+            importlib.import_module(module)
+        except ImportError as e:
+            raise ImportError(f"The FRAME HTTP service needs {module!r}, which is not installed. {INSTALL_HINT}") from e
+
+
+def create_app(
+    memory_dir: str | os.PathLike[str],
+    probes_dir: str | os.PathLike[str],
+    decomposer: str = "lexicon",
+    *,
+    llm_config: Mapping[str, Any] | None = None,
+    write_caches: bool = False,
+) -> FastAPI:
+    """Load the memory and probes once and return the FastAPI app (see :mod:`frame_retrieval.service.app`).
+
+    Args:
+        memory_dir: a memory root; every scene is loaded and its eager score cache ensured in RAM.
+        probes_dir: a probe directory.
+        decomposer: default backend for requests that name none: ``"lexicon"`` | ``"llm"`` | ``"oracle"``.
+        llm_config: keyword arguments for the llm backend (``base_url``, ``model``, ``timeout_s``, ``cache_dir``).
+        write_caches: also save the scenes whose cache had to be computed back to the memory (default: RAM only).
+
+    Raises:
+        ImportError: fastapi/pydantic/uvicorn missing (with the install hint).
+        FileNotFoundError, ValueError: the memory or probes cannot be read or do not fit together.
+    """
+    require_service_dependencies()
+    from frame_retrieval.service.app import create_app as _create_app
+
+    return _create_app(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches)
+
+
+def serve(
+    memory_dir: str | os.PathLike[str],
+    probes_dir: str | os.PathLike[str],
+    host: str = DEFAULT_HOST,
+    port: int = DEFAULT_PORT,
+    decomposer: str = "lexicon",
+    *,
+    llm_config: Mapping[str, Any] | None = None,
+    write_caches: bool = False,
+    log_level: str = "info",
+) -> None:
+    """Serve the HTTP API with uvicorn until interrupted (see :func:`frame_retrieval.service.server.serve`)."""
+    require_service_dependencies()
+    from frame_retrieval.service.server import serve as _serve
+
+    _serve(
+        memory_dir, probes_dir, host, port, decomposer,
+        llm_config=llm_config, write_caches=write_caches, log_level=log_level,
+    )
+
+
+__all__ = [
+    "DEFAULT_HOST",
+    "DEFAULT_PORT",
+    "INSTALL_HINT",
+    "BackendUnavailableError",
+    "FrameService",
+    "RequestFieldError",
+    "ServiceError",
+    "UnknownSceneError",
+    "create_app",
+    "exposure_warning",
+    "is_loopback",
+    "require_service_dependencies",
+    "serve",
+]

@@ -1,0 +1,63 @@
+"""`frame serve` command: the HTTP API over a memory and a probe set (FastAPI + uvicorn)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from frame_retrieval.cli.common import fail
+
+DEFAULT_HOST = "127.0.0.1"  # same as frame_retrieval.service.server.DEFAULT_HOST (kept here so --help needs no import)
+DEFAULT_PORT = 8000
+
+
+def serve(
+    memory: Path = typer.Option(..., "--memory", help="Memory root (memory.json + scenes/)."),
+    probes: Path = typer.Option(..., "--probes", help="Probe directory (from `frame probes train`)."),
+    host: str = typer.Option(
+        DEFAULT_HOST, "--host", help="Address to bind. Default: this machine only; 0.0.0.0 exposes it to the network."
+    ),
+    port: int = typer.Option(DEFAULT_PORT, "--port", help="TCP port."),
+    backend: str = typer.Option("lexicon", "--backend", help="Default decomposer: lexicon | llm | oracle."),
+    write_caches: bool = typer.Option(
+        False, "--write-caches", help="Save score caches computed at startup back into the memory (default: RAM only)."
+    ),
+    log_level: str = typer.Option("info", "--log-level", help="uvicorn log level: critical|error|warning|info|debug."),
+    llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible base URL (else FRAME_LLM_BASE_URL)."),
+    llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (else FRAME_LLM_MODEL, default gpt-4o-mini)."),
+    llm_timeout: float = typer.Option(60.0, "--llm-timeout", help="Seconds per LLM request attempt."),
+) -> None:
+    """Serve FRAME queries over HTTP (GET /health, /scenes, /vocabulary; POST /query, /decompose; docs at /docs)."""
+    try:
+        from frame_retrieval.service import create_app, exposure_warning
+        from frame_retrieval.service.server import LOG_LEVELS, run_app
+    except ImportError as e:
+        fail(str(e))
+    if not 1 <= port <= 65535:
+        fail(f"--port must be in 1..65535; got {port}.")
+    if log_level not in LOG_LEVELS:
+        fail(f"--log-level must be one of {', '.join(LOG_LEVELS)}; got {log_level!r}.")
+    warning = exposure_warning(host)
+    if warning:
+        typer.echo(f"Warning: {warning}", err=True)
+    llm_config: dict[str, Any] = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout}
+    try:
+        app = create_app(memory, probes, backend, llm_config=llm_config, write_caches=write_caches)
+    except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
+        fail(str(e.args[0]) if e.args else str(e))
+    health = app.state.service.health()
+    shown = f"[{host}]" if ":" in host and not host.startswith("[") else host
+    typer.echo(
+        f"FRAME service: {health['n_scenes']} scene(s), {health['n_objects']} object(s), "
+        f"{health['probes']['n_attributes']} probes ({health['probes']['input_kind']}), backend {backend}; "
+        f"http://{shown}:{port}  (API docs at /docs)",
+        err=True,
+    )
+    run_app(app, host=host, port=port, log_level=log_level)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the top-level `serve` command to the app."""
+    app.command("serve")(serve)

@@ -1,0 +1,212 @@
+"""The FastAPI application: thin endpoints over :class:`frame_retrieval.service.core.FrameService`.
+
+Importing this module needs fastapi and pydantic (``pip install 'frame-retrieval[service]'``); use
+:func:`frame_retrieval.service.create_app`, which fails with that hint when they are missing.
+
+Endpoints (JSON in, JSON out; interactive docs at ``/docs``):
+
+- ``GET /health``: status and what is loaded.
+- ``GET /scenes``: scene ids and object counts.
+- ``GET /scenes/{scene_id}/objects``: object ids, rows, categories, short captions, rooms.
+- ``GET /vocabulary``: the 47 attributes by family, and which have a probe.
+- ``POST /decompose`` ``{"query", "backend"?}``: the decomposition (weights, exclusions, unknown, note, backend).
+- ``POST /query`` ``{"scene_id", "query", "top_k"?=5, "backend"?}``: the ranked answer with per-attribute evidence.
+
+Errors: 404 ``{"detail": msg, "scene_id", "close"}`` for an unknown scene; 422 ``{"detail": [{"loc", "msg",
+"type"}, ...]}`` naming the bad field (FastAPI's validation shape, also used for values the engine refuses);
+503/502 ``{"detail": msg}`` when the llm backend is not configured / did not answer.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping
+from typing import Any, Literal
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ConfigDict, Field
+
+from frame_retrieval.service.core import FrameService, RequestFieldError, ServiceError, UnknownSceneError
+
+logger = logging.getLogger(__name__)
+
+Backend = Literal["lexicon", "llm", "oracle"]
+
+
+# ---------------------------------------------------------------------------------------------------- requests
+class QueryRequest(BaseModel):
+    """Body of ``POST /query``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    scene_id: str = Field(..., min_length=1, description="A scene id from GET /scenes.", examples=["house_000"])
+    query: str = Field(
+        ...,
+        min_length=1,
+        max_length=2000,
+        description="The query text (with backend 'oracle': a composition name).",
+        examples=["a wooden table, preferably not metal"],
+    )
+    top_k: int | None = Field(
+        5, ge=1, strict=True, description="How many objects to return, best first; null for all of them."
+    )
+    backend: Backend | None = Field(None, description="Decomposer; default: the one the service was started with.")
+
+
+class DecomposeRequest(BaseModel):
+    """Body of ``POST /decompose``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    query: str = Field(..., min_length=1, max_length=2000, examples=["a large metal cabinet"])
+    backend: Backend | None = Field(None, description="Decomposer; default: the one the service was started with.")
+
+
+# --------------------------------------------------------------------------------------------------- responses
+class DecompositionOut(BaseModel):
+    """Attribute weights of a query (``frame_retrieval.queries.Decomposition.to_json``)."""
+
+    weights: dict[str, float]
+    exclusions: dict[str, float]
+    unknown: list[str]
+    note: str
+    backend: str
+
+
+class RankedObjectOut(BaseModel):
+    """One ranked object with its score and the per-attribute evidence ``{attribute: s_a(o)}``."""
+
+    object_id: str
+    row: int
+    score: float
+    evidence: dict[str, float]
+
+
+class AnswerOut(BaseModel):
+    """``frame_retrieval.retrieval.Answer.to_json`` plus the query, ``top_k`` and the decomposition."""
+
+    scene_id: str | None
+    weights: dict[str, float]
+    exclusions: dict[str, float]
+    dropped: list[str]
+    note: str
+    ranked: list[RankedObjectOut]
+    query: str
+    top_k: int | None
+    decomposition: DecompositionOut
+
+
+class SceneOut(BaseModel):
+    scene_id: str
+    n_objects: int
+    n_rooms: int
+
+
+class ScenesOut(BaseModel):
+    scenes: list[SceneOut]
+
+
+class ObjectOut(BaseModel):
+    object_id: str
+    row: int
+    category: str
+    short_caption: str
+    room: str | None
+
+
+class ObjectsOut(BaseModel):
+    scene_id: str
+    n_objects: int
+    objects: list[ObjectOut]
+
+
+class VocabularyOut(BaseModel):
+    n_attributes: int
+    families: dict[str, list[str]]
+    probed: list[str]
+    unprobed: dict[str, str]
+
+
+# --------------------------------------------------------------------------------------------------- the app
+def _error_response(exc: ServiceError) -> JSONResponse:
+    if isinstance(exc, UnknownSceneError):
+        body: dict[str, Any] = {"detail": exc.message, "scene_id": exc.scene_id, "close": exc.close}
+    elif isinstance(exc, RequestFieldError):
+        body = {"detail": [{"loc": ["body", exc.field], "msg": exc.message, "type": "value_error"}]}
+    else:
+        body = {"detail": exc.message}
+    return JSONResponse(status_code=exc.status, content=body)
+
+
+def build_app(service: FrameService) -> FastAPI:
+    """The FastAPI app serving ``service`` (kept in ``app.state.service``)."""
+    from frame_retrieval import __version__
+
+    app = FastAPI(
+        title="FRAME retrieval service",
+        version=__version__,
+        description=(
+            "Rank the objects of a scene memory for a natural-language query with FRAME "
+            "(factored retrieval via attribute readouts): score(o, q) = Σ_a w_a s_a(o) / Σ_a w_a."
+        ),
+    )
+    app.state.service = service
+
+    @app.exception_handler(ServiceError)
+    async def _service_error(request: Request, exc: ServiceError) -> JSONResponse:
+        if exc.status >= 500:
+            logger.warning("%s %s: %s", request.method, request.url.path, exc.message)
+        return _error_response(exc)
+
+    @app.get("/", include_in_schema=False)
+    def root() -> dict[str, Any]:
+        return {
+            "service": "frame-retrieval",
+            "docs": "/docs",
+            "endpoints": ["GET /health", "GET /scenes", "GET /scenes/{scene_id}/objects", "GET /vocabulary",
+                          "POST /decompose", "POST /query"],
+        }
+
+    @app.get("/health", summary="Status and what is loaded")
+    def health() -> dict[str, Any]:
+        return service.health()
+
+    @app.get("/scenes", response_model=ScenesOut, summary="Scene ids and object counts")
+    def scenes() -> dict[str, Any]:
+        return service.list_scenes()
+
+    @app.get("/scenes/{scene_id}/objects", response_model=ObjectsOut, summary="The objects of one scene")
+    def objects(scene_id: str) -> dict[str, Any]:
+        return service.objects(scene_id)
+
+    @app.get("/vocabulary", response_model=VocabularyOut, summary="Attributes by family, and which have a probe")
+    def vocabulary() -> dict[str, Any]:
+        return service.vocabulary()
+
+    @app.post("/decompose", response_model=DecompositionOut, summary="Query text -> attribute weights")
+    def decompose(body: DecomposeRequest) -> dict[str, Any]:
+        return service.decompose(body.query, body.backend).to_json()
+
+    @app.post("/query", response_model=AnswerOut, summary="Rank a scene's objects for a query")
+    def query(body: QueryRequest) -> dict[str, Any]:
+        return service.query(body.scene_id, body.query, top_k=body.top_k, backend=body.backend)
+
+    return app
+
+
+def create_app(
+    memory_dir: str | os.PathLike[str],
+    probes_dir: str | os.PathLike[str],
+    decomposer: str = "lexicon",
+    *,
+    llm_config: Mapping[str, Any] | None = None,
+    write_caches: bool = False,
+) -> FastAPI:
+    """Load the memory and probes once (score caches ensured in RAM) and return the FastAPI app.
+
+    See :class:`frame_retrieval.service.core.FrameService` for the arguments and errors.
+    """
+    service = FrameService(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches)
+    return build_app(service)

@@ -1,0 +1,315 @@
+"""The HTTP service: every endpoint, error responses, equality with retrieval.retrieve, the `frame serve` defaults.
+
+Builds a tiny memory (2 scenes) and tiny random probes (numpy only, no torch, no training) in a temp folder.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fastapi")
+pytest.importorskip("httpx")
+
+from fastapi.testclient import TestClient
+
+from frame_retrieval.memory.model import ObjectNode, Room, Scene
+from frame_retrieval.memory.store import MemoryStore
+from frame_retrieval.probes import ProbeSet, cache_name, ensure_cache
+from frame_retrieval.queries import get_decomposer
+from frame_retrieval.retrieval import retrieve
+from frame_retrieval.service import FrameService, create_app
+from frame_retrieval.vocab import ATTRIBUTES, FAMILIES
+
+D_VIS = 6
+ATTRS = ["cat_table", "cat_chair", "mat_wood", "mat_metal", "super_seating_furniture"]
+
+
+def _probes() -> ProbeSet:
+    rng = np.random.default_rng(0)
+    k = len(ATTRS)
+    params = {
+        "W1": rng.normal(size=(k, D_VIS, 8)),
+        "b1": rng.normal(size=(k, 8)) * 0.1,
+        "W2": rng.normal(size=(k, 8, 4)),
+        "b2": np.zeros((k, 4)),
+        "W3": rng.normal(size=(k, 4, 1)),
+        "b3": np.zeros((k, 1)),
+    }
+    return ProbeSet(attributes=list(ATTRS), input_kind="vis", params=params, skipped={"mat_leather": "too few positives"})
+
+
+def _scene(scene_id: str, n: int, seed: int) -> Scene:
+    rng = np.random.default_rng(seed)
+    cats = ["Table", "Chair", "Cabinet"]
+    return Scene(
+        scene_id=scene_id,
+        objects=[
+            ObjectNode(
+                object_id=f"{scene_id}_o{i}",
+                asset_id=f"a{i}",
+                category=cats[i % 3],
+                room="r0",
+                caption=f"Type: a {cats[i % 3].lower()} number {i}. Material: wood. " + "x" * 100,
+                short_caption=f"a {cats[i % 3].lower()} number {i}" if i % 2 == 0 else "",
+            )
+            for i in range(n)
+        ],
+        arrays={"visual": rng.normal(size=(n, D_VIS)).astype(np.float32)},
+        rooms=[Room("r0", "living_room")],
+    )
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    root = tmp_path_factory.mktemp("service")
+    probes = _probes()
+    probes.save(root / "probes")
+    store = MemoryStore.create(root / "mem", {"source": "test"})
+    cached = _scene("house_000", 7, 1)
+    ensure_cache(cached, probes)  # one scene with a valid stored cache, one without
+    store.save(cached)
+    store.save(_scene("house_001", 4, 2))
+    index_before = (root / "mem" / "memory.json").read_bytes()
+    app = create_app(root / "mem", root / "probes")
+    return {"root": root, "probes": probes, "client": TestClient(app), "app": app, "index_before": index_before}
+
+
+def test_health_reports_what_is_loaded(env: dict[str, Any]) -> None:
+    r = env["client"].get("/health")
+    assert r.status_code == 200
+    h = r.json()
+    assert h["status"] == "ok" and h["n_scenes"] == 2 and h["n_objects"] == 11
+    assert h["probes"] == {"hash": env["probes"].hash, "input_kind": "vis", "n_attributes": len(ATTRS)}
+    assert h["caches"] == {"from_disk": 1, "computed": 1}
+    assert h["default_backend"] == "lexicon" and "oracle" in h["backends"]
+
+
+def test_caches_live_in_ram_and_memory_on_disk_is_untouched(env: dict[str, Any]) -> None:
+    service: FrameService = env["app"].state.service
+    assert all(cache_name(env["probes"]) in s.arrays for s in service.scenes.values())
+    assert (env["root"] / "mem" / "memory.json").read_bytes() == env["index_before"]
+    assert cache_name(env["probes"]) not in MemoryStore(env["root"] / "mem").load("house_001").arrays
+
+
+def test_write_caches_saves_computed_caches(env: dict[str, Any], tmp_path: Path) -> None:
+    store = MemoryStore.create(tmp_path / "mem", {})
+    store.save(_scene("s", 3, 5))
+    FrameService(tmp_path / "mem", env["root"] / "probes", write_caches=True, progress=False)
+    assert cache_name(env["probes"]) in MemoryStore(tmp_path / "mem").load("s").arrays
+
+
+def test_scenes_and_objects(env: dict[str, Any]) -> None:
+    c = env["client"]
+    r = c.get("/scenes")
+    assert r.status_code == 200
+    assert r.json() == {
+        "scenes": [
+            {"scene_id": "house_000", "n_objects": 7, "n_rooms": 1},
+            {"scene_id": "house_001", "n_objects": 4, "n_rooms": 1},
+        ]
+    }
+    r = c.get("/scenes/house_001/objects")
+    assert r.status_code == 200
+    body = r.json()
+    assert body["scene_id"] == "house_001" and body["n_objects"] == 4
+    objs = body["objects"]
+    assert [o["object_id"] for o in objs] == [f"house_001_o{i}" for i in range(4)]
+    assert [o["row"] for o in objs] == [0, 1, 2, 3]
+    assert objs[0] == {"object_id": "house_001_o0", "row": 0, "category": "Table",
+                       "short_caption": "a table number 0", "room": "r0"}
+    # no short caption: the full caption, cut short
+    assert objs[1]["short_caption"].startswith("Type: a chair number 1") and len(objs[1]["short_caption"]) <= 80
+
+
+def test_unknown_scene_is_404_with_close_ids(env: dict[str, Any]) -> None:
+    c = env["client"]
+    for r in (
+        c.get("/scenes/house_00/objects"),
+        c.post("/query", json={"scene_id": "house_00", "query": "a wooden table"}),
+    ):
+        assert r.status_code == 404
+        body = r.json()
+        assert "house_00" in body["detail"] and "Did you mean" in body["detail"]
+        assert body["scene_id"] == "house_00" and "house_000" in body["close"]
+    r = c.get("/scenes/zzz/objects")
+    assert r.status_code == 404 and r.json()["close"] == [] and "GET /scenes" in r.json()["detail"]
+
+
+def test_vocabulary(env: dict[str, Any]) -> None:
+    r = env["client"].get("/vocabulary")
+    assert r.status_code == 200
+    v = r.json()
+    assert v["n_attributes"] == len(ATTRIBUTES) == 47
+    assert v["families"] == {f: list(a) for f, a in FAMILIES.items()}
+    assert v["probed"] == [a for a in ATTRIBUTES if a in ATTRS]
+    assert v["unprobed"]["mat_leather"] == "too few positives" and v["unprobed"]["cat_couch"] == "no probe"
+    assert len(v["probed"]) + len(v["unprobed"]) == 47
+
+
+def test_decompose(env: dict[str, Any]) -> None:
+    c = env["client"]
+    r = c.post("/decompose", json={"query": "a wooden table, preferably not metal"})
+    assert r.status_code == 200
+    assert r.json() == get_decomposer("lexicon").decompose("a wooden table, preferably not metal").to_json()
+    assert r.json()["weights"] == {"cat_table": 1.0, "mat_wood": 1.0} and r.json()["exclusions"] == {"mat_metal": 0.8}
+    r = c.post("/decompose", json={"query": "chair", "backend": "oracle"})
+    assert r.status_code == 200 and r.json()["weights"] == {"cat_chair": 1.0} and r.json()["backend"] == "oracle"
+
+
+@pytest.mark.parametrize(
+    ("scene_id", "query", "top_k", "backend"),
+    [
+        ("house_000", "a wooden table, preferably not metal", 3, None),
+        ("house_001", "a chair to sit on", None, "lexicon"),
+        ("house_000", "chair", 5, "oracle"),
+    ],
+)
+def test_query_equals_retrieve(
+    env: dict[str, Any], scene_id: str, query: str, top_k: int | None, backend: str | None
+) -> None:
+    body: dict[str, Any] = {"scene_id": scene_id, "query": query, "top_k": top_k}
+    if backend is not None:
+        body["backend"] = backend
+    r = env["client"].post("/query", json=body)
+    assert r.status_code == 200, r.text
+    got = r.json()
+    # the reference: retrieve on a freshly loaded scene with the same probes and decomposition
+    scene = MemoryStore(env["root"] / "mem").load(scene_id)
+    decomposition = get_decomposer(backend or "lexicon").decompose(query)
+    expected = json.loads(json.dumps(retrieve(scene, ProbeSet.load(env["root"] / "probes"), decomposition, top_k=top_k).to_json()))
+    assert {k: got[k] for k in expected} == expected
+    assert got["query"] == query and got["top_k"] == top_k and got["decomposition"] == decomposition.to_json()
+    n = len(scene.objects) if top_k is None else min(top_k, len(scene.objects))
+    assert len(got["ranked"]) == n and n > 0
+    scores = [o["score"] for o in got["ranked"]]
+    assert scores == sorted(scores, reverse=True)
+    used = set(got["weights"]) | set(got["exclusions"])
+    assert all(set(o["evidence"]) == used for o in got["ranked"])
+
+
+def test_query_default_top_k_is_5_and_empty_answers_carry_a_note(env: dict[str, Any]) -> None:
+    c = env["client"]
+    r = c.post("/query", json={"scene_id": "house_000", "query": "a wooden table"})
+    assert r.status_code == 200 and r.json()["top_k"] == 5 and len(r.json()["ranked"]) == 5
+    r = c.post("/query", json={"scene_id": "house_000", "query": "hello there"})
+    assert r.status_code == 200
+    assert r.json()["ranked"] == [] and "no recognised attribute" in r.json()["note"]
+    r = c.post("/query", json={"scene_id": "house_000", "query": "a leather couch"})  # no probe for either
+    assert r.status_code == 200
+    assert r.json()["ranked"] == [] and r.json()["dropped"] == ["cat_couch", "mat_leather"]
+    assert "none of the query's attributes has a probe" in r.json()["note"]
+
+
+def _bad_fields(r: Any) -> list[str]:
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"]
+    assert isinstance(detail, list) and all(d["msg"] for d in detail)
+    return [str(d["loc"][-1]) for d in detail]
+
+
+def test_bad_request_fields_are_422_naming_the_field(env: dict[str, Any]) -> None:
+    c = env["client"]
+    ok = {"scene_id": "house_000", "query": "a wooden table"}
+    assert _bad_fields(c.post("/query", json={**ok, "top_k": 0})) == ["top_k"]
+    assert _bad_fields(c.post("/query", json={**ok, "top_k": "3"})) == ["top_k"]
+    assert _bad_fields(c.post("/query", json={**ok, "backend": "lexicn"})) == ["backend"]
+    assert _bad_fields(c.post("/query", json={**ok, "topk": 3})) == ["topk"]  # extra="forbid"
+    assert _bad_fields(c.post("/query", json={**ok, "query": ""})) == ["query"]
+    assert _bad_fields(c.post("/query", json={"query": "x"})) == ["scene_id"]
+    assert _bad_fields(c.post("/decompose", json={"text": "x"})) == ["query", "text"]
+    # a value only the engine can judge: an unknown composition for the oracle
+    r = c.post("/decompose", json={"query": "wooden_tabel", "backend": "oracle"})
+    assert _bad_fields(r) == ["query"] and "Unknown composition" in r.json()["detail"][0]["msg"]
+    r = c.post("/query", json={**ok, "query": "wooden_tabel", "backend": "oracle"})
+    assert _bad_fields(r) == ["query"]
+
+
+def test_llm_backend_without_endpoint_is_503(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
+    for var in ("FRAME_LLM_BASE_URL", "OPENAI_BASE_URL"):
+        monkeypatch.delenv(var, raising=False)
+    service = FrameService(env["root"] / "mem", env["root"] / "probes", progress=False)
+    from frame_retrieval.service.app import build_app
+
+    r = TestClient(build_app(service)).post("/decompose", json={"query": "a table", "backend": "llm"})
+    assert r.status_code == 503 and "FRAME_LLM_BASE_URL" in r.json()["detail"]
+
+
+def test_bad_startup_inputs_fail_clearly(env: dict[str, Any], tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="not a memory root"):
+        create_app(tmp_path / "nope", env["root"] / "probes")
+    with pytest.raises(FileNotFoundError, match="Probe directory"):
+        create_app(env["root"] / "mem", tmp_path / "nope")
+    with pytest.raises(ValueError, match="Did you mean 'lexicon'"):
+        create_app(env["root"] / "mem", env["root"] / "probes", decomposer="lexicn")
+    store = MemoryStore.create(tmp_path / "textmem", {})
+    s = _scene("t", 2, 0)
+    s.arrays = {"text": s.arrays["visual"]}  # text-only memory, visual probes
+    store.save(s)
+    with pytest.raises(ValueError, match="do not fit this memory"):
+        create_app(tmp_path / "textmem", env["root"] / "probes")
+
+
+# ------------------------------------------------------------------------------------------------ frame serve
+def _cli_app() -> Any:
+    import typer
+
+    from frame_retrieval.cli import serve_cmd
+
+    app = typer.Typer()
+
+    @app.callback()
+    def _root() -> None:
+        """Test app."""
+
+    serve_cmd.register(app)
+    return app
+
+
+def _run_serve(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch, *extra: str) -> tuple[Any, list[Any]]:
+    import uvicorn
+    from typer.testing import CliRunner
+
+    seen: list[Any] = []
+    monkeypatch.setattr(uvicorn.Server, "run", lambda self, *a, **k: seen.append(self.config))
+    args = ["serve", "--memory", str(env["root"] / "mem"), "--probes", str(env["root"] / "probes"), *extra]
+    return CliRunner().invoke(_cli_app(), args), seen
+
+
+def test_serve_binds_to_loopback_by_default(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
+    from frame_retrieval.cli import serve_cmd
+    from frame_retrieval.service import DEFAULT_HOST, DEFAULT_PORT
+
+    assert serve_cmd.DEFAULT_HOST == DEFAULT_HOST == "127.0.0.1" and serve_cmd.DEFAULT_PORT == DEFAULT_PORT
+    r, seen = _run_serve(env, monkeypatch)
+    assert r.exit_code == 0, r.output
+    assert len(seen) == 1 and seen[0].host == "127.0.0.1" and seen[0].port == 8000
+    assert "Warning" not in r.output and "2 scene(s)" in r.output
+    assert seen[0].app.state.service.default_backend == "lexicon"
+
+
+def test_serve_warns_when_exposed(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
+    r, seen = _run_serve(env, monkeypatch, "--host", "0.0.0.0", "--port", "9123", "--backend", "oracle")
+    assert r.exit_code == 0, r.output
+    assert seen[0].host == "0.0.0.0" and seen[0].port == 9123
+    assert "Warning" in r.output and "every network interface" in r.output
+    assert seen[0].app.state.service.default_backend == "oracle"
+
+
+def test_serve_rejects_bad_options(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    r, seen = _run_serve(env, monkeypatch, "--port", "70000")
+    assert r.exit_code == 2 and "--port" in r.output and not seen
+    r, seen = _run_serve(env, monkeypatch, "--backend", "lexicn")
+    assert r.exit_code == 2 and "Did you mean 'lexicon'" in r.output and not seen
+
+
+def test_loopback_detection() -> None:
+    from frame_retrieval.service import exposure_warning, is_loopback
+
+    assert all(is_loopback(h) for h in ("127.0.0.1", "localhost", "::1", "[::1]", "127.0.0.2"))
+    assert not any(is_loopback(h) for h in ("0.0.0.0", "::", "192.168.1.5", "example.org"))
+    assert exposure_warning("127.0.0.1") is None and "192.168.1.5" in (exposure_warning("192.168.1.5") or "")
