@@ -10,7 +10,9 @@ The builders here (:func:`build_toy`) are reused by tests/test_baselines.py.
 
 from __future__ import annotations
 
+import json
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -93,6 +95,26 @@ class StubDecomposer:
         return _D({a: 1.0 for a, w in TOY_WORDS.items() if w in words}, {})
 
 
+class ToyLLM:
+    """A deterministic in-process stand-in for the ``"llm"`` resource (the LLM baselines' chat client).
+
+    Answers an index-list prompt with the numbered items that share a word with the quoted query (possibly none,
+    which exercises the methods' fallback), and a JSON decomposition prompt (HOV-SG) with the query's last word as
+    the category. tests/test_llm_methods.py checks the methods against a real HTTP endpoint.
+    """
+
+    name = "toy-llm"
+
+    def chat_text(self, messages: list[dict[str, str]], max_tokens: int | None = None, temperature: float = 0.0) -> str:
+        prompt = messages[-1]["content"]
+        m = re.search(r'"([^"]*)"', prompt)
+        words = m.group(1).lower().split() if m else []
+        if "JSON" in prompt:
+            return json.dumps({"room": "any", "category": words[-1] if words else "object", "attributes": []})
+        items = re.findall(r"^(\d+)\. (.*)$", prompt, flags=re.MULTILINE)
+        return ", ".join(k for k, text in items if set(words) & set(text.lower().split()))
+
+
 def toy_decomposer() -> Any:
     try:
         from frame_retrieval.queries import get_decomposer  # type: ignore[attr-defined]
@@ -121,6 +143,7 @@ class Toy:
             "text_encoder": HashingTextEncoder(TEXT_DIM),
             "visual_text_encoder": LinearTower(0),
             "decomposer": toy_decomposer(),
+            "llm": ToyLLM(),
         }
         if probes_dir is not None:
             resources["probes_dir"] = probes_dir

@@ -13,15 +13,55 @@ def test_attribute_counts_per_family() -> None:
 
 
 def test_every_attribute_name() -> None:
-    expected = (
-        "cat_chair cat_table cat_picture cat_couch cat_cabinet cat_ceiling_lamp cat_chest_of_drawers cat_mirror "
-        "cat_bed cat_potted_plant cat_shelves cat_table_lamp cat_stool cat_curtain cat_counter cat_wardrobe "
-        "cat_floor_lamp cat_wall_lamp cat_carpet super_storage_furniture super_seating_furniture super_decor "
-        "super_lighting super_support_furniture super_floor_covering super_sleeping_furniture super_plant "
-        "super_mirror super_curtain super_bathroom_fixtures size_small size_medium size_large size_tall size_low "
-        "size_wide mat_metal mat_wood mat_fabric mat_mirror mat_leather mat_rug mat_ceramic roughness_matte "
-        "roughness_glossy metallic articulatable"
-    ).split()
+    expected = [
+        "cat_chair",
+        "cat_table",
+        "cat_picture",
+        "cat_couch",
+        "cat_cabinet",
+        "cat_ceiling_lamp",
+        "cat_chest_of_drawers",
+        "cat_mirror",
+        "cat_bed",
+        "cat_potted_plant",
+        "cat_shelves",
+        "cat_table_lamp",
+        "cat_stool",
+        "cat_curtain",
+        "cat_counter",
+        "cat_wardrobe",
+        "cat_floor_lamp",
+        "cat_wall_lamp",
+        "cat_carpet",
+        "super_storage_furniture",
+        "super_seating_furniture",
+        "super_decor",
+        "super_lighting",
+        "super_support_furniture",
+        "super_floor_covering",
+        "super_sleeping_furniture",
+        "super_plant",
+        "super_mirror",
+        "super_curtain",
+        "super_bathroom_fixtures",
+        "size_small",
+        "size_medium",
+        "size_large",
+        "size_tall",
+        "size_low",
+        "size_wide",
+        "mat_metal",
+        "mat_wood",
+        "mat_fabric",
+        "mat_mirror",
+        "mat_leather",
+        "mat_rug",
+        "mat_ceramic",
+        "roughness_matte",
+        "roughness_glossy",
+        "metallic",
+        "articulatable",
+    ]
     assert list(vocab.ATTRIBUTES) == expected
     assert set(vocab.PAPER_PROBE_AP) == set(expected)
 
@@ -41,10 +81,23 @@ def test_composition_counts() -> None:
     assert sum(not c.unseen for c in comps) == 43
     unseen = {c.name for c in comps if c.unseen}
     assert unseen == {
-        "ceiling_lamp", "chair", "table", "fabric_chair", "medium_ceiling_lamp", "glossy_table",
-        "glossy_storage_furniture", "large_storage_furniture", "medium_storage_furniture", "metal_storage_furniture",
-        "tall_storage_furniture", "wide_storage_furniture", "wood_storage_furniture", "large_metal_storage_furniture",
-        "medium_glossy_storage_furniture", "tall_metal_storage_furniture", "wide_wood_storage_furniture",
+        "ceiling_lamp",
+        "chair",
+        "table",
+        "fabric_chair",
+        "medium_ceiling_lamp",
+        "glossy_table",
+        "glossy_storage_furniture",
+        "large_storage_furniture",
+        "medium_storage_furniture",
+        "metal_storage_furniture",
+        "tall_storage_furniture",
+        "wide_storage_furniture",
+        "wood_storage_furniture",
+        "large_metal_storage_furniture",
+        "medium_glossy_storage_furniture",
+        "tall_metal_storage_furniture",
+        "wide_wood_storage_furniture",
     }
 
 

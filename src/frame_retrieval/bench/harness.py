@@ -72,7 +72,9 @@ def build_resources(protocol: Any, store: Any, config: BenchConfig, probes_dir: 
     - ``text_encoder``: the encoder the memory's captions were embedded with (recorded in its meta), unless
       ``config.text_encoder`` names another one (methods then fail clearly on the mismatch);
     - ``visual_text_encoder``: the embedded world's simulated text tower when the memory is a world;
-    - ``decomposer``: the lexicon decomposer.
+    - ``decomposer``: the lexicon decomposer;
+    - ``llm``: an OpenAI-compatible client when an endpoint is configured (``FRAME_LLM_BASE_URL``), for the
+      LLM-mediated baselines; absent otherwise, so those methods are skipped with the reason.
     """
     from frame_retrieval.encoders import load_text_encoder
     from frame_retrieval.queries import get_decomposer
@@ -84,6 +86,12 @@ def build_resources(protocol: Any, store: Any, config: BenchConfig, probes_dir: 
         recorded = str(meta.get("text_encoder", "") or "")
         spec = "hashing:" + recorded.split(":", 1)[1].split("@")[0] if recorded.startswith("hashing:") else None
     res["text_encoder"] = load_text_encoder(spec)
+    from frame_retrieval.llm import LLMClient, LLMConfigError
+
+    try:
+        res["llm"] = LLMClient.from_config()
+    except LLMConfigError:
+        pass
     root = Path(protocol.memory_root) if protocol.memory_root is not None else None
     if root is not None and (root / "world.json").exists():
         from frame_retrieval.world import load_visual_text_tower
@@ -92,17 +100,26 @@ def build_resources(protocol: Any, store: Any, config: BenchConfig, probes_dir: 
     return res
 
 
-def default_methods(available_resources: Iterable[str]) -> list[str]:
-    """Every registered method whose resource needs (other than scene arrays) are available."""
+def default_methods(available_resources: Iterable[str], text_only: bool = False) -> list[str]:
+    """The methods ``frame bench`` runs when none are named.
+
+    Every registered method whose resources are available, except those needing an LLM
+    (:data:`DEFAULT_EXCLUDE_NEEDS`: they cost money and time per query; name them with ``--methods``). On a memory
+    with visual embeddings the text-only variants (``*-t``) are left out; on a text-only memory they are the ones
+    that can run (the visual methods are reported as skipped).
+    """
     from frame_retrieval.methods.base import RESOURCE_NEEDS
     from frame_retrieval.methods.registry import get_method, list_methods
 
-    have = set(available_resources)
+    have = set(available_resources) | {"probes"}
     out = []
     for name in list_methods():
-        needs = get_method(name).needs & RESOURCE_NEEDS
-        if needs <= have | {"probes"}:
-            out.append(name)
+        needs = get_method(name).needs
+        if needs & DEFAULT_EXCLUDE_NEEDS or not (needs & RESOURCE_NEEDS) <= have:
+            continue
+        if (text_only and "visual" in needs) or (not text_only and name.endswith("-t")):
+            continue
+        out.append(name)
     return out
 
 
@@ -140,7 +157,9 @@ def run_bench(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     resources = build_resources(protocol, store, cfg, out / "probes")
-    names = list(methods) if methods else default_methods(resources)
+    first = store.load(store.scene_ids()[0]) if store.scene_ids() else None
+    text_only = first is not None and "visual" not in first.arrays
+    names = list(methods) if methods else default_methods(resources, text_only)
     for n in names:
         get_spec(n)  # fail early, with the did-you-mean message, on an unknown name
 
@@ -187,7 +206,7 @@ def run_bench(
         method = get_method(name, **cfg.method_kwargs.get(name, {}))
         probe_scene = scene(protocol.splits[splits[0]][0])
         unmet = unmet_needs(method, probe_scene, set(resources) | {"probes"})
-        meta_common = {
+        meta_common: dict[str, Any] = {
             "method": name,
             "hashes": hashes_of(name),
             "config": {"fit": train.config, "kwargs": cfg.method_kwargs.get(name, {}), "seed": cfg.seed},

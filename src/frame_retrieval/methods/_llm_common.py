@@ -109,8 +109,10 @@ def short_text(obj: ObjectNode) -> str:
 
 
 def full_text(obj: ObjectNode) -> str:
-    """The full (six-field) caption on one line; the short caption when the object has no caption."""
-    return one_line(obj.caption) if obj.caption.strip() else short_text(obj)
+    """The full (six-field) caption on one line, its lines (fields) joined by `` | ``; the short caption when the
+    object has no caption."""
+    lines = [one_line(ln) for ln in obj.caption.splitlines() if ln.strip()]
+    return " | ".join(lines) if lines else short_text(obj)
 
 
 def format_xyz(v: Sequence[float]) -> str:

@@ -105,7 +105,7 @@ def hovsg_rerank_prompt(scene: Scene, query: str, dec: HovsgQuery, candidates: S
     return (
         f'Original request: "{query}"\n'
         f"Hierarchical decomposition: room={dec.room}, category={dec.category}, "
-        f"attributes={', '.join(dec.attributes)}\n\n"
+        f"attributes={', '.join(dec.attributes) or 'none'}\n\n"
         "Candidates (already filtered by room and category):\n"
         + "\n".join(lines)
         + f"\n\nRank all {n} candidates by relevance to the original request, best first.\n"
