@@ -4,6 +4,8 @@ probe training time.
     python scripts/bench_query.py                       # synthetic 120-object scene, random probes, 2000 queries
     python scripts/bench_query.py --train-epochs 2      # also time probe training on a full-world-sized random problem
     python scripts/bench_query.py --protocol DIR        # queries = the protocol's frozen query forms
+    python scripts/bench_query.py --probes DIR          # trained probes (e.g. runs/bench-full/probes/vis-*): also
+                                                        # prints their measured training time from report.json
 
 The scene and probes are random (latency does not depend on the weights' values); the probe shapes are the paper's
 (47 attributes, d -> 256 -> 128 -> 1). Training time is measured on a random problem of the full world's size
@@ -71,12 +73,19 @@ def main() -> None:
     ap.add_argument("--protocol", default=None)
     ap.add_argument("--train-epochs", type=int, default=0, help="time probe training for this many epochs (0: skip)")
     ap.add_argument("--train-n", type=int, default=12000, help="training objects of the random training problem")
+    ap.add_argument("--probes", default=None, help="use these trained probes instead of random ones")
     args = ap.parse_args()
 
     from frame_retrieval.queries.base import get_decomposer
 
     dec = get_decomposer("lexicon")
-    probes = random_probes(args.d)
+    report = None
+    if args.probes:
+        probes = ProbeSet.load(args.probes)
+        report = ProbeSet.load_report(args.probes)
+        args.d = probes.input_dim
+    else:
+        probes = random_probes(args.d)
     scene = random_scene(args.objects, args.d)
     S = ensure_cache(scene, probes)
     cols = probes.attributes
@@ -136,6 +145,11 @@ def main() -> None:
         f"{5000 / dt_big:,.0f} objects/s in one 5000-object batch"
     )
 
+    if report is not None and "train_seconds" in report:
+        print(
+            f"probe training (measured when {args.probes} was trained: {report.get('n_train_objects')} training "
+            f"objects, {probes.n_attributes} attributes, d={probes.input_dim}): {report['train_seconds']:.1f} s"
+        )
     if args.train_epochs > 0:
         import sys
 

@@ -8,6 +8,7 @@ the same hashes (memory, protocol, method config) is not rerun.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
 import time
@@ -88,10 +89,8 @@ def build_resources(protocol: Any, store: Any, config: BenchConfig, probes_dir: 
     res["text_encoder"] = load_text_encoder(spec)
     from frame_retrieval.llm import LLMClient, LLMConfigError
 
-    try:
+    with contextlib.suppress(LLMConfigError):
         res["llm"] = LLMClient.from_config()
-    except LLMConfigError:
-        pass
     root = Path(protocol.memory_root) if protocol.memory_root is not None else None
     if root is not None and (root / "world.json").exists():
         from frame_retrieval.world import load_visual_text_tower

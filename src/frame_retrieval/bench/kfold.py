@@ -31,6 +31,18 @@ logger = logging.getLogger(__name__)
 TABLE_DIR = "tables"
 
 
+#: File in a results folder naming the k-fold protocol the results belong to.
+KFOLD_MARKER = "kfold-protocol.json"
+
+
+def kfold_protocol_of(results_dir: str | Path) -> Path | None:
+    """The k-fold protocol folder a results folder was produced from, or None for ordinary results."""
+    marker = Path(results_dir) / KFOLD_MARKER
+    if not marker.exists():
+        return None
+    return Path(json.loads(marker.read_text())["kfold_protocol"])
+
+
 def run_kfold_bench(
     kfold_dir: str | Path,
     methods: Sequence[str] | None,
@@ -59,6 +71,9 @@ def run_kfold_bench(
         cfg.splits = (*cfg.splits, "test")
     note = on_method or (lambda m, s: logger.info("%s: %s", m, s))
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    # marker: `frame bench report --results out` re-renders the k-fold report from it
+    atomic_write_text(out / KFOLD_MARKER, json.dumps({"kfold_protocol": str(Path(kfold_dir).resolve())}) + "\n")
     for k in range(kp.n_folds):
         run_bench(kp.fold_dir(k), methods, out, cfg, on_method=_prefixed(note, f"fold {k}: "), fold=k)
     return render_kfold_report(out, kp, make_plots=make_plots)

@@ -143,6 +143,19 @@ def report(
 
     if not results.is_dir():
         fail(f"Results folder {results} does not exist; run `frame bench --out {results}` first.")
+    from frame_retrieval.bench.kfold import kfold_json, kfold_protocol_of, render_kfold_report
+
+    kfold = kfold_protocol_of(results)
+    if kfold is not None:  # k-fold results (real data): mean ± std over folds, material table apart
+        try:
+            krep = render_kfold_report(results, kfold)
+        except (ValueError, FileNotFoundError) as exc:
+            fail(str(exc))
+        if as_json:
+            print_json(kfold_json(krep))
+        else:
+            typer.echo((results / "report.md").read_text())
+        return
     reps: Any = list(probes) if probes else (probe_reports_in(results) or None)
     try:
         rep = render_report(results, probe_reports=reps)

@@ -26,13 +26,13 @@ import math
 import os
 import re
 import sys
-import tempfile
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from frame_retrieval._io import atomic_write_bytes
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, check_attribute
 
@@ -93,18 +93,7 @@ def _fail(source: str, where: str, what: str, fix: str) -> MemoryFormatError:
 # ---------------------------------------------------------------------------------------------- atomic writes
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically: temp file in the same folder, fsync, ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    atomic_write_bytes(path, data)
 
 
 # ---------------------------------------------------------------------------------------------- JSON helpers

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from frame_retrieval._io import atomic_write_text
 from frame_retrieval.probes.config import ProbeConfig
 from frame_retrieval.probes.inputs import check_input_kind
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, ATTRIBUTES
@@ -48,17 +49,8 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write ``obj`` as indented JSON to ``path`` via a temp file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=2, sort_keys=False)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``obj`` as indented JSON to ``path`` atomically (see :mod:`frame_retrieval._io`)."""
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
 
 
 @dataclass
