@@ -118,7 +118,7 @@ def main() -> None:
         answer_from_scores(S, cols, ids, dec.decompose(t), top_k=5)
         t_e2e.append(time.perf_counter() - t0)
 
-    print(f"query latency over {len(texts)} queries, {args.objects}-object scene, cached scores [{args.objects}, 47]")
+    print(f"query latency over {len(texts)} queries, {args.objects}-object scene, cached scores [{args.objects}, {probes.n_attributes}]")
     print(f"  ({empty} queries had no recognised attribute and were not timed part by part)")
     print(f"  {'part':<34} {'p50 ms':>8} {'p99 ms':>8}")
     for name, xs in (
@@ -141,7 +141,7 @@ def main() -> None:
     compute_cache(big, probes)
     dt_big = time.perf_counter() - t0
     print(
-        f"ingestion (47 probes, d={args.d}): {reps * args.objects / dt:,.0f} objects/s in {args.objects}-object scenes; "
+        f"ingestion ({probes.n_attributes} probes, d={args.d}): {reps * args.objects / dt:,.0f} objects/s in {args.objects}-object scenes; "
         f"{5000 / dt_big:,.0f} objects/s in one 5000-object batch"
     )
 
