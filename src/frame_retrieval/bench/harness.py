@@ -245,7 +245,11 @@ def run_bench(
                         rows.append(make_row(pair.scene_id, pair.composition, pair.cls, qid, ranked,
                                              pair.targets, rr.decompose_ms, rr.score_ms, query=text))
                         bar.update(1)
-            extra = {"fit_seconds": round(fit_s, 3), "eval_seconds": round(time.perf_counter() - t1, 3)}
+            extra: dict[str, Any] = {"fit_seconds": round(fit_s, 3), "eval_seconds": round(time.perf_counter() - t1, 3)}
+            probes = getattr(method, "probes_", None)
+            if probes is not None:  # FRAME variants: which probes produced these rankings
+                extra["probes_hash"] = probes.hash
+                extra["probe_attributes"] = len(probes.attributes)
             res = ResultFile(meta=ResultMeta(split=split, extra=extra, fold=fold, **meta_common), rows=rows)
             save_result(res, out)
             produced.append(res)
