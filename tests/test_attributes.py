@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-from pathlib import Path
 
 import pytest
 
@@ -34,8 +32,9 @@ from frame_retrieval.attributes import (
     size_labels,
     super_category,
 )
+from shared_data import SHARED_DATA
 
-SHARED = Path(os.environ.get("FRAME_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+SHARED = SHARED_DATA
 EPS = 1e-9
 
 

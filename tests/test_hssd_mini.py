@@ -24,10 +24,9 @@ from frame_retrieval.importers.hssd_mini import (
 )
 from frame_retrieval.memory.store import MemoryStore
 from frame_retrieval.vocab import FAMILIES
+from shared_data import SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "hssd-mini"
-if not DATA.is_dir():  # the checkout may sit elsewhere; the shared data lives beside /work/main
-    DATA = Path("/work/shared/data/hssd-mini")
+DATA = SHARED_DATA / "hssd-mini"
 SCENES = DATA / "scenes"
 CAPTIONS = DATA / "asset_captions.json"
 #: A small house without multi-part assets and one with ``_part_N`` shelves.

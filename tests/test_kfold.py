@@ -23,11 +23,9 @@ from frame_retrieval.protocol.kfold import (
     is_kfold_protocol,
 )
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, COMPOSITION_BY_NAME
+from shared_data import SHARED_DATA
 
-DATA = Path("/work/shared/data/hssd-mini")
-_LOCAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "hssd-mini"
-if _LOCAL.is_dir():
-    DATA = _LOCAL
+DATA = SHARED_DATA / "hssd-mini"
 #: Four small houses (each training house has a few attributes with >= 30 positives, as the probes need): 2 folds of 2 test houses, 1 validation and 1 training house each.
 HOUSES = ("102344193", "103997424_171030444", "103997970_171031287", "104348463_171513588")
 MIN_POS = 5  # one training house cannot reach the paper's 30; the rule is the same
