@@ -87,6 +87,12 @@ def _load_sentence_transformer(path: Path, device: str) -> Any:
         set_offline_env()
         st = require("sentence_transformers")
         logger.info("loading sentence-transformers model from %s on %s", path, device)
+        try:  # the weight-loading bar of transformers says nothing useful for a local folder
+            from transformers.utils import logging as hf_logging
+
+            hf_logging.disable_progress_bar()
+        except ImportError:
+            pass
         try:
             model = st.SentenceTransformer(str(path), device=device, local_files_only=True)
         except ImportError as exc:
