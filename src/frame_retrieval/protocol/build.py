@@ -249,6 +249,19 @@ def _json_scalar_items(d: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in d.items() if isinstance(v, str | int | float | bool) or v is None}
 
 
+def scene_infos(scenes: Iterable[Scene | SceneInfo], seed: object) -> dict[str, SceneInfo]:
+    """Check the seed and summarise the scenes (scene id -> :class:`SceneInfo`; ids must be unique)."""
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ProtocolError(f"seed must be an integer; got {seed!r}.")
+    infos: dict[str, SceneInfo] = {}
+    for sc in scenes:
+        info = sc if isinstance(sc, SceneInfo) else SceneInfo.from_scene(sc)
+        if info.scene_id in infos:
+            raise ProtocolError(f"Scene id {info.scene_id!r} occurs twice; scene ids must be unique.")
+        infos[info.scene_id] = info
+    return infos
+
+
 def build_protocol_from_scenes(
     scenes: Iterable[Scene | SceneInfo],
     seed: int = 0,
@@ -270,14 +283,7 @@ def build_protocol_from_scenes(
         memory_root, memory_hash, memory_meta: provenance recorded in ``protocol.json``.
         max_attempts: seeded shuffles tried for the unseen-attribute constraint.
     """
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise ProtocolError(f"seed must be an integer; got {seed!r}.")
-    infos: dict[str, SceneInfo] = {}
-    for sc in scenes:
-        info = sc if isinstance(sc, SceneInfo) else SceneInfo.from_scene(sc)
-        if info.scene_id in infos:
-            raise ProtocolError(f"Scene id {info.scene_id!r} occurs twice; scene ids must be unique.")
-        infos[info.scene_id] = info
+    infos = scene_infos(scenes, seed)
     splits, attempt = split_scenes(infos, seed, compositions, sizes, max_attempts)
     pools = train_pool_masks(infos, splits)
     forms = generate_all_query_forms(tuple(compositions))

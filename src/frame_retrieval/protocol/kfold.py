@@ -49,6 +49,7 @@ from frame_retrieval.protocol.build import (
     _json_scalar_items,
     _protocol_hash,
     build_pairs,
+    scene_infos,
     train_pool_masks,
 )
 from frame_retrieval.protocol.model import (
@@ -374,14 +375,7 @@ def build_kfold_protocol_from_scenes(
         compositions: the candidate compositions (default: the paper's 60).
         memory_root, memory_hash, memory_meta: provenance recorded in ``kfold.json`` and every fold.
     """
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise ProtocolError(f"seed must be an integer; got {seed!r}.")
-    infos: dict[str, SceneInfo] = {}
-    for sc in scenes:
-        info = sc if isinstance(sc, SceneInfo) else SceneInfo.from_scene(sc)
-        if info.scene_id in infos:
-            raise ProtocolError(f"Scene id {info.scene_id!r} occurs twice; scene ids must be unique.")
-        infos[info.scene_id] = info
+    infos = scene_infos(scenes, seed)
     groups = assign_folds(infos, folds, seed)
     memory_meta = dict(memory_meta or {})
     memory = {
