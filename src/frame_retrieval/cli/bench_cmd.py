@@ -25,18 +25,25 @@ def ensure_default_protocol(size: str, seed: int, progress: bool) -> Path:
     """Build (or reuse) the embedded world of ``size`` and its protocol; return the protocol folder."""
     from frame_retrieval.protocol import build_protocol
     from frame_retrieval.protocol.model import Protocol
-    from frame_retrieval.world.build import build_world, is_world
+    from frame_retrieval.world import GENERATOR_VERSION
+    from frame_retrieval.world.build import build_world, is_world, read_world_meta
 
     home = frame_home()
     world = home / "worlds" / f"{size}-seed{seed}"
     proto = home / "protocols" / f"{size}-seed{seed}"
-    if not is_world(world):
-        typer.echo(f"Building the embedded synthetic world ({size}, seed {seed}) in {world} ...", err=True)
+    stale = is_world(world) and read_world_meta(world).get("version") != GENERATOR_VERSION
+    if not is_world(world) or stale:
+        why = " (the stored one is from another generator version)" if stale else ""
+        typer.echo(f"Building the embedded synthetic world ({size}, seed {seed}) in {world}{why} ...", err=True)
         build_world(size, seed, world, progress=progress, force=True)  # type: ignore[arg-type]
     try:
         p = Protocol.load(proto)
+        from frame_retrieval.memory.store import MemoryStore
+
         if Path(str(p.memory_root)).resolve() != world.resolve():
             raise ValueError("protocol built on another memory")
+        if p.memory_hash is not None and p.memory_hash != MemoryStore.open(world).content_hash():
+            raise ValueError("protocol built on an earlier version of the memory")
     except (ValueError, OSError):
         typer.echo(f"Building the protocol in {proto} ...", err=True)
         build_protocol(world, proto, seed=seed)
