@@ -13,7 +13,7 @@ from frame_retrieval.cli.common import fail, print_json, progress_enabled
 app = typer.Typer(no_args_is_help=False, invoke_without_command=True)
 
 #: Epochs for every learned method under --quick (the paper: probes 80, bi/cross-encoder 60).
-QUICK_EPOCHS = 10
+QUICK_EPOCHS = 30
 
 
 def frame_home() -> Path:
