@@ -105,7 +105,8 @@ def default_methods(available_resources: Iterable[str], text_only: bool = False)
     Every registered method whose resources are available, except those needing an LLM
     (:data:`DEFAULT_EXCLUDE_NEEDS`: they cost money and time per query; name them with ``--methods``). On a memory
     with visual embeddings the text-only variants (``*-t``) are left out; on a text-only memory they are the ones
-    that can run (the visual methods are reported as skipped).
+    that can run together with the other caption-only methods (the visual ones are left out; name them with
+    ``--methods`` to get a skipped result that states the reason).
     """
     from frame_retrieval.methods.base import RESOURCE_NEEDS
     from frame_retrieval.methods.registry import get_method, list_methods

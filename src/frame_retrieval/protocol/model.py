@@ -34,7 +34,7 @@ FORMATS: Final[dict[str, str]] = {
     "compositions.json": "frame-protocol-compositions",
     "queries.json": "frame-protocol-queries",
 }
-PROTOCOL_KIND: Final[str] = "fixed_split"  # a later k-fold protocol (issue 5) will use kind "kfold"
+PROTOCOL_KIND: Final[str] = "fixed_split"  # k-fold protocols are a kfold.json folder of fixed-split folds (protocol.kfold)
 SPLITS: Final[tuple[str, ...]] = ("train", "val", "test")
 PROTOCOL_FILES: Final[tuple[str, ...]] = ("protocol.json", "compositions.json", "pairs.jsonl", "queries.json")
 
