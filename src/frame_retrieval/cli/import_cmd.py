@@ -37,3 +37,63 @@ def hssd_mini(
         print_json(summary.to_dict())
     else:
         typer.echo(summary.render())
+
+
+@app.command("json")
+def json_scene_graphs(
+    file: Path = typer.Option(
+        ..., "--file", help="Scene graphs: SCENES.json ({\"scenes\": [...]}), SCENES.jsonl (one scene per line) "
+        "or a folder of one .json file per scene. Format: docs/importers.md."
+    ),
+    out: Path = typer.Option(..., "--out", help="The memory root to write (must be empty unless --force/--append)."),
+    text_encoder: str = typer.Option(None, "--text-encoder", help="Text encoder spec for captions (default: MiniLM)."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing memory root (with --append: same-id scenes)."),
+    append: bool = typer.Option(False, "--append", help="Add the scenes to the memory root at --out."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+) -> None:
+    """Import your own scene graphs from plain JSON (validated strictly) and print the summary."""
+    from frame_retrieval.encoders import EncoderError
+    from frame_retrieval.importers.plain_json import import_scene_graphs
+
+    try:
+        report = import_scene_graphs(file, out, text_encoder=text_encoder, force=force, append=append,
+                                     progress=progress_enabled())
+    except (ValueError, OSError, EncoderError) as exc:
+        fail(str(exc))
+    if as_json:
+        print_json(report.to_dict())
+    else:
+        typer.echo(report.render())
+
+
+@app.command("conceptgraphs")
+def conceptgraphs(
+    pkl: Path = typer.Option(..., "--pkl", help="A ConceptGraphs map: pcd_saves/full_pcd_*.pkl.gz (read without "
+                             "running code: numpy arrays and builtin containers only)."),
+    scene_id: str = typer.Option(..., "--scene-id", help="The scene's id in the memory (e.g. replica_room0)."),
+    out: Path = typer.Option(..., "--out", help="The memory root to write (must be empty unless --force/--append)."),
+    captions: Path = typer.Option(None, "--captions", help="Optional JSON: object index -> caption."),
+    text_encoder: str = typer.Option(None, "--text-encoder", help="Text encoder spec for captions (default: MiniLM)."),
+    up_axis: str = typer.Option("z", "--up-axis", help="The map's vertical axis: z (stored as is) or y."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing memory root (with --append: the scene)."),
+    append: bool = typer.Option(False, "--append", help="Add the scene to the memory root at --out."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+) -> None:
+    """Import one ConceptGraphs map as a scene memory and print the summary."""
+    import pickle
+
+    from frame_retrieval.encoders import EncoderError
+    from frame_retrieval.importers.conceptgraphs import import_conceptgraphs
+
+    if up_axis not in ("z", "y"):
+        fail(f"--up-axis must be 'z' or 'y'; got {up_axis!r}.")
+    try:
+        report = import_conceptgraphs(pkl, scene_id, out, captions_file=captions, text_encoder=text_encoder,
+                                      force=force, append=append, up_axis=up_axis,  # type: ignore[arg-type]
+                                      progress=progress_enabled())
+    except (ValueError, OSError, EncoderError, pickle.UnpicklingError) as exc:
+        fail(str(exc))
+    if as_json:
+        print_json(report.to_dict())
+    else:
+        typer.echo(report.render())
