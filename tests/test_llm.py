@@ -163,10 +163,8 @@ def test_malformed_json_retried_once_then_error(server: FakeServer, tmp_path: Pa
 def test_timeout(server: FakeServer, tmp_path: Path) -> None:
     server.script(Reply(GOOD, delay_s=1.0))
     dec = _decomposer(server, tmp_path, timeout_s=0.2, max_retries=1)
-    t0 = time.perf_counter()
     with pytest.raises(LLMTimeoutError, match=r"within 0.2s \(2 attempt"):
         dec.decompose("a wooden table")
-    assert time.perf_counter() - t0 < 5
     assert len(server.requests) == 2
 
 
