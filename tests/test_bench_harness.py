@@ -77,3 +77,20 @@ def test_cli_bench_report_and_unknown_method(bench_run: Path, small_protocol: Pa
     assert res.exit_code != 0
     assert "Did you mean 'frame-vis'" in res.output
     assert "Available:" in res.output
+
+
+def test_cli_bench_json_shape(small_protocol: Path, tmp_path: Path) -> None:
+    """`frame bench --json` prints the main table as one JSON object with the shape the issue fixes."""
+    res = CliRunner().invoke(
+        app,
+        ["bench", "--protocol", str(small_protocol), "--methods", "frame-oracle-vis,zs-caption", "--epochs", "2",
+         "--out", str(tmp_path / "r"), "--json"],
+    )
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout.strip().splitlines()[-1])
+    assert set(doc["methods"]) == {"frame-oracle-vis", "zs-caption"}
+    for fig in doc["methods"].values():
+        assert {"P@1", "Hit@5", "MRR", "mAP", "latency_ms"} <= set(fig)
+        assert 0.0 <= fig["P@1"] <= fig["Hit@5"] <= 100.0 and fig["latency_ms"] > 0
+    assert set(doc["per_class"]["zs-caption"]) <= {"C1", "C2", "C3", "C4", "C5", "C6"}
+    assert doc["synthetic"] is True
