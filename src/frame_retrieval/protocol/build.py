@@ -27,7 +27,7 @@ import logging
 import math
 import random
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -249,6 +249,38 @@ def _json_scalar_items(d: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in d.items() if isinstance(v, str | int | float | bool) or v is None}
 
 
+def protocol_meta(
+    seed: int,
+    memory: dict[str, Any],
+    attempt: int,
+    splits: dict[str, list[str]],
+    infos: dict[str, SceneInfo],
+    pools: dict[str, np.ndarray],
+    counts: dict[str, Any],
+    rules: Mapping[str, Any],
+    **extra: Any,
+) -> dict[str, Any]:
+    """The content of ``protocol.json`` (without its ``hash``), shared by the fixed-split and k-fold builders."""
+    meta: dict[str, Any] = {
+        "format": FORMATS["protocol.json"],
+        "version": PROTOCOL_VERSION,
+        "kind": PROTOCOL_KIND,
+        "seed": seed,
+        "memory": memory,
+        "split_attempt": attempt,
+        "splits": splits,
+        "train_pool": {
+            s: [o for o, keep in zip(infos[s].object_ids, pools[s], strict=True) if keep] for s in splits["train"]
+        },
+        "scenes": {s: {"n_objects": infos[s].n_objects, "n_rooms": infos[s].n_rooms} for s in sorted(infos)},
+        "counts": counts,
+        "n_query_forms": N_FORMS,
+        "rules": dict(rules),
+    }
+    meta.update(extra)
+    return meta
+
+
 def scene_infos(scenes: Iterable[Scene | SceneInfo], seed: object) -> dict[str, SceneInfo]:
     """Check the seed and summarise the scenes (scene id -> :class:`SceneInfo`; ids must be unique)."""
     if isinstance(seed, bool) or not isinstance(seed, int):
@@ -339,22 +371,7 @@ def build_protocol_from_scenes(
         }
         for c in compositions
     ]
-    meta: dict[str, Any] = {
-        "format": FORMATS["protocol.json"],
-        "version": PROTOCOL_VERSION,
-        "kind": PROTOCOL_KIND,
-        "seed": seed,
-        "memory": memory,
-        "split_attempt": attempt,
-        "splits": splits,
-        "train_pool": {
-            s: [o for o, keep in zip(infos[s].object_ids, pools[s], strict=True) if keep] for s in splits["train"]
-        },
-        "scenes": {s: {"n_objects": infos[s].n_objects, "n_rooms": infos[s].n_rooms} for s in sorted(infos)},
-        "counts": counts,
-        "n_query_forms": N_FORMS,
-        "rules": dict(RULES),
-    }
+    meta = protocol_meta(seed, memory, attempt, splits, infos, pools, counts, RULES)
     meta["hash"] = _protocol_hash(meta, pairs, forms)
     logger.info(
         "protocol: %d/%d/%d scenes, %d val pairs, %d test pairs, pool removes %d of %d train objects",

@@ -49,13 +49,11 @@ from frame_retrieval.protocol.build import (
     _json_scalar_items,
     _protocol_hash,
     build_pairs,
+    protocol_meta,
     scene_infos,
     train_pool_masks,
 )
 from frame_retrieval.protocol.model import (
-    FORMATS,
-    PROTOCOL_KIND,
-    PROTOCOL_VERSION,
     SPLITS,
     Pair,
     Protocol,
@@ -63,7 +61,7 @@ from frame_retrieval.protocol.model import (
     _dumps,
     _write_atomic,
 )
-from frame_retrieval.protocol.paraphrase import N_FORMS, generate_all_query_forms, head_noun
+from frame_retrieval.protocol.paraphrase import generate_all_query_forms, head_noun
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, ATTRIBUTES, COMPOSITIONS, FAMILY_OF, MIN_POSITIVES, Composition
 
 logger = logging.getLogger(__name__)
@@ -312,23 +310,7 @@ def _fold_protocol(
         "evaluated_compositions": evaluated,
         "min_positives": min_positives,
     }
-    meta: dict[str, Any] = {
-        "format": FORMATS["protocol.json"],
-        "version": PROTOCOL_VERSION,
-        "kind": PROTOCOL_KIND,
-        "seed": seed,
-        "memory": memory,
-        "split_attempt": 0,
-        "splits": splits,
-        "train_pool": {
-            s: [o for o, keep in zip(infos[s].object_ids, pools[s], strict=True) if keep] for s in splits["train"]
-        },
-        "scenes": {s: {"n_objects": infos[s].n_objects, "n_rooms": infos[s].n_rooms} for s in sorted(infos)},
-        "counts": counts,
-        "n_query_forms": N_FORMS,
-        "rules": dict(KFOLD_RULES),
-        "kfold": kinfo,
-    }
+    meta = protocol_meta(seed, memory, 0, splits, infos, pools, counts, KFOLD_RULES, kfold=kinfo)
     meta["hash"] = _protocol_hash(meta, pairs, forms)
     summary = {
         "fold": fold,
