@@ -34,8 +34,9 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import attributes as attr_rules
+from frame_retrieval.importers._stats import LabelCounts
 from frame_retrieval.memory.model import ObjectNode, Scene
-from frame_retrieval.vocab import FAMILIES, FAMILY_OF, MIN_POSITIVES
+from frame_retrieval.vocab import MIN_POSITIVES
 
 log = logging.getLogger(__name__)
 
@@ -337,9 +338,7 @@ def import_hssd_mini(
             meta={"source": SOURCE_NAME, "synthetic": False, "text_only": True, "text_encoder": encoder.name,
                   "part_captions": part_captions},
         )
-        known: Counter[str] = Counter()
-        cells: Counter[str] = Counter()
-        pos: Counter[str] = Counter()
+        counts = LabelCounts()
         from tqdm.auto import tqdm
 
         for path in tqdm(files, desc="houses", unit="house", disable=not (progress and sys.stderr.isatty())):
@@ -353,17 +352,12 @@ def import_hssd_mini(
             summary.structure_per_house[scene.scene_id] = skipped
             for k, v in how.items():
                 summary.captions[k] = summary.captions.get(k, 0) + v
-            for o in scene.objects:
-                summary.in_vocabulary += any(o.labels.get(a) for a in FAMILIES["fine_category"])
-                summary.with_super += any(o.labels.get(a) for a in FAMILIES["super_category"])
-                summary.with_product_material += any(a in o.labels for a in FAMILIES["material"])
-                for a, v in o.labels.items():
-                    known[FAMILY_OF[a]] += 1
-                    pos[a] += int(v)
-                for fam, attrs in FAMILIES.items():
-                    cells[fam] += len(attrs)
-        summary.labelled_share = {fam: round(known[fam] / cells[fam], 6) if cells[fam] else 0.0 for fam in FAMILIES}
-        summary.positives = {a: pos[a] for fam in FAMILIES.values() for a in fam}
+            counts.add(scene.objects)
+        summary.in_vocabulary = counts.in_vocabulary
+        summary.with_super = counts.with_super
+        summary.with_product_material = counts.with_material
+        summary.labelled_share = counts.labelled_share()
+        summary.positives = counts.positives()
         summary.too_few_positives = [a for a, n in summary.positives.items() if n < MIN_POSITIVES]
         if out.exists():
             shutil.rmtree(out)

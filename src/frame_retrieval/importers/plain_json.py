@@ -40,8 +40,9 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import attributes as attr_rules
+from frame_retrieval.importers._stats import LabelCounts
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
-from frame_retrieval.vocab import ATTRIBUTE_INDEX, FAMILIES, FAMILY_OF, FINE_CATEGORIES, check_attribute
+from frame_retrieval.vocab import ATTRIBUTE_INDEX, FINE_CATEGORIES, check_attribute
 
 log = logging.getLogger(__name__)
 
@@ -167,23 +168,17 @@ class ImportReport:
 
     def add_label_stats(self, scenes: Sequence[Scene]) -> None:
         """Fill the label counters from the imported scenes."""
-        known: Counter[str] = Counter()
-        cells: Counter[str] = Counter()
-        pos: Counter[str] = Counter()
+        counts = LabelCounts()
         for scene in scenes:
             for o in scene.objects:
                 self.captions_found += bool(o.caption or o.short_caption)
                 self.captions_missing += not (o.caption or o.short_caption)
-                self.in_vocabulary += any(o.labels.get(a) for a in FAMILIES["fine_category"])
-                self.with_super += any(o.labels.get(a) for a in FAMILIES["super_category"])
-                self.with_material += any(a in o.labels for a in FAMILIES["material"])
-                for a, v in o.labels.items():
-                    known[FAMILY_OF[a]] += 1
-                    pos[a] += int(v)
-                for fam, attrs in FAMILIES.items():
-                    cells[fam] += len(attrs)
-        self.labelled_share = {fam: round(known[fam] / cells[fam], 6) if cells[fam] else 0.0 for fam in FAMILIES}
-        self.positives = {a: pos[a] for attrs in FAMILIES.values() for a in attrs}
+            counts.add(scene.objects)
+        self.in_vocabulary += counts.in_vocabulary
+        self.with_super += counts.with_super
+        self.with_material += counts.with_material
+        self.labelled_share = counts.labelled_share()
+        self.positives = counts.positives()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form (the ``--json`` output)."""
