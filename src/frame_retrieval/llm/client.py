@@ -158,7 +158,7 @@ class LLMClient:
                 "The lexicon backend (--backend lexicon) needs no endpoint."
             )
         cdir: str | os.PathLike[str] | None
-        cdir = default_cache_dir() if cache_dir is True else (None if cache_dir in (False, None) else cache_dir)  # type: ignore[assignment]
+        cdir = default_cache_dir() if cache_dir is True else (None if cache_dir in (False, None) else cache_dir)
         return cls(
             base_url=base,
             model=model or _env(ENV_MODEL) or DEFAULT_MODEL,

@@ -172,7 +172,7 @@ class LLMDecomposer:
             self.cache: JsonCache | None = None
         else:
             root = default_cache_dir() if cache_dir in (None, True) else cache_dir
-            self.cache = JsonCache(root, "decompose")  # type: ignore[arg-type]
+            self.cache = JsonCache(root, "decompose")
         self.max_tokens = max_tokens
         self.cache_hits = 0
 
