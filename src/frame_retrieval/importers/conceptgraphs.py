@@ -24,7 +24,6 @@ Missing keys never stop an import; they are counted in the report (``missing``, 
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 from collections import Counter
@@ -35,7 +34,8 @@ from typing import Any, Literal
 import numpy as np
 
 from frame_retrieval.importers import _restricted_pickle
-from frame_retrieval.importers.plain_json import _SCENE_ID_RE, ImportReport, derive_labels, write_memory
+from frame_retrieval.importers.plain_json import _SCENE_ID_RE, ImportReport, derive_labels, read_json_file, write_memory
+from frame_retrieval.limits import InputLimits
 from frame_retrieval.memory.model import ObjectNode, Scene
 
 log = logging.getLogger(__name__)
@@ -60,7 +60,7 @@ def _first_text(entry: Mapping[str, Any], keys: Sequence[str]) -> str:
     return ""
 
 
-def load_captions(path: str | Path) -> dict[int, tuple[str, str]]:
+def load_captions(path: str | Path, limits: InputLimits | None = None) -> dict[int, tuple[str, str]]:
     """Read a captions file: object index -> (caption, short caption).
 
     Accepted forms (JSON):
@@ -71,13 +71,12 @@ def load_captions(path: str | Path) -> dict[int, tuple[str, str]]:
       ConceptGraphs ``sg_cache`` caption files), or a list of strings in object order.
 
     Raises:
-        ValueError: unreadable JSON or an entry without an index (the message names it).
+        ValueError: unreadable JSON (not UTF-8, too large or too deep: see :mod:`frame_retrieval.limits`) or an
+            entry without an index (the message names it).
     """
     p = Path(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"Cannot read captions file {p}: {exc}. Pass a JSON file mapping object index -> caption.") from exc
+    doc = read_json_file(p, "captions file", limits,
+                         fix="pass a UTF-8 JSON file mapping object index -> caption (see docs/importers.md)")
     items: list[tuple[Any, Any]]
     if isinstance(doc, dict):
         items = list(doc.items())
@@ -142,7 +141,7 @@ def _points(value: Any, up_axis: UpAxis) -> np.ndarray | None:
     """``[n, 3]`` finite float64 points (z up) from a bbox/pcd entry, or None when unusable."""
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError, RecursionError):  # OverflowError: an int beyond float64
         return None
     if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] == 0:
         return None
@@ -166,7 +165,7 @@ def _vector(value: Any) -> np.ndarray | None:
         return None
     try:
         arr = np.asarray(value, dtype=np.float64).ravel()
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError, RecursionError):
         return None
     if arr.size == 0 or not np.isfinite(arr).all():
         return None
@@ -178,6 +177,7 @@ def read_conceptgraphs(
     scene_id: str,
     captions: Mapping[int, tuple[str, str]] | None = None,
     up_axis: UpAxis = "z",
+    limits: InputLimits | None = None,
 ) -> tuple[Scene, ImportReport]:
     """Read one ConceptGraphs map into a :class:`Scene` (``"visual"``/``"clip_text"`` arrays where complete).
 
@@ -187,13 +187,16 @@ def read_conceptgraphs(
         captions: object index -> (caption, short caption), e.g. from :func:`load_captions`; overrides the
             objects' own caption keys.
         up_axis: the map's vertical axis (``"z"``: stored as is; ``"y"``: (x, y, z) -> (x, -z, y)).
+        limits: size limits for the pickle (default :meth:`InputLimits.from_env`; see :mod:`frame_retrieval.limits`).
 
     Returns:
         (the scene, a report with ``missing``/``skipped``/``notes`` filled; the rest is filled on writing).
 
     Raises:
-        RestrictedUnpicklingError: the file references a forbidden global (named in the message).
-        ValueError: a bad scene id or up axis, or a pickle without an ``objects`` list.
+        RestrictedUnpicklingError: the file references a forbidden global (named in the message), or asks for more
+            than ``limits`` allow (:class:`~frame_retrieval.importers._restricted_pickle.PickleLimitError`).
+        ValueError: a bad scene id or up axis, a pickle without an ``objects`` list, or one from which no object
+            could be imported.
     """
     if not isinstance(scene_id, str) or not _SCENE_ID_RE.match(scene_id):
         raise ValueError(
@@ -202,7 +205,8 @@ def read_conceptgraphs(
         )
     if up_axis not in ("z", "y"):
         raise ValueError(f"up_axis must be 'z' or 'y'; got {up_axis!r}.")
-    data, used = _restricted_pickle.load_with_placeholders(pkl, _restricted_pickle.CONCEPTGRAPHS_PLACEHOLDERS)
+    limits = limits or InputLimits.from_env()
+    data, used = _restricted_pickle.load_with_placeholders(pkl, _restricted_pickle.CONCEPTGRAPHS_PLACEHOLDERS, limits)
     report = ImportReport(source=SOURCE_NAME)
     if used:
         report.notes.append(
@@ -215,11 +219,18 @@ def read_conceptgraphs(
     else:
         raw_objects, class_names = data, None
     if not isinstance(raw_objects, list):
-        keys = sorted(map(str, data)) if isinstance(data, dict) else type(data).__name__
+        if isinstance(data, dict) and "objects" in data:
+            found = f"'objects' is a {type(raw_objects).__name__}, not a list"
+        elif isinstance(data, dict):
+            found = f"the dict has no 'objects' key (keys: {sorted(map(str, data))[:20]})"
+        else:
+            found = f"the file holds a {type(data).__name__}, not a dict"
         raise ValueError(
-            f"{pkl}: no 'objects' list (found {keys}). Is this a ConceptGraphs pcd_saves/full_pcd_*.pkl.gz file? "
-            "It needs a dict with 'objects' = a list of object dicts."
+            f"{pkl}: no 'objects' list ({found}). Is this a ConceptGraphs pcd_saves/full_pcd_*.pkl.gz file? It needs a dict with "
+            "'objects' = a list of object dicts (MapObjectList.to_serializable())."
         )
+    if len(raw_objects) > limits.max_elements:
+        raise limits.refuse("max_elements", f"{pkl}: 'objects' lists {len(raw_objects):,} entries", len(raw_objects))
     missing: Counter[str] = Counter()
     skipped: Counter[str] = Counter()
     captions = dict(captions or {})
@@ -277,6 +288,12 @@ def read_conceptgraphs(
         )
         clip.append(vis)
         text_ft.append(tft)
+    if not nodes:
+        why = ", ".join(f"{why}: {k}" for why, k in skipped.items()) or "the list is empty"
+        raise ValueError(
+            f"{pkl}: no object could be imported from the {len(raw_objects)} entries of 'objects' ({why}). Fix: "
+            "each object needs to be a dict with 'bbox_np' (8 box corners) or 'pcd_np' (points), [n, 3] numbers."
+        )
     unused = sorted(set(captions) - {int(n.extra["conceptgraphs_index"]) for n in nodes})
     if unused:
         report.notes.append(f"{len(unused)} caption(s) name no imported object (indices {unused[:10]}).")
@@ -310,6 +327,7 @@ def import_conceptgraphs(
     append: bool = False,
     up_axis: UpAxis = "z",
     progress: bool = False,
+    limits: InputLimits | None = None,
 ) -> ImportReport:
     """Import one ConceptGraphs map as scene ``scene_id`` of a memory root at ``out``; returns the report.
 
@@ -322,9 +340,11 @@ def import_conceptgraphs(
         text_encoder: spec for the captions' ``"text"`` array (None = bundled MiniLM; ``"hashing:64"`` in tests).
         up_axis: the map's vertical axis.
         progress: progress bars (on a terminal).
+        limits: size limits for the pickle and captions (default :meth:`InputLimits.from_env`).
     """
-    caps = load_captions(captions_file) if captions_file is not None else None
-    scene, report = read_conceptgraphs(pkl, scene_id, caps, up_axis=up_axis)
+    limits = limits or InputLimits.from_env()
+    caps = load_captions(captions_file, limits) if captions_file is not None else None
+    scene, report = read_conceptgraphs(pkl, scene_id, caps, up_axis=up_axis, limits=limits)
     meta = {"source": SOURCE_NAME, "synthetic": False}
     return write_memory([scene], out, report, meta, text_encoder=text_encoder, force=force, append=append,
                         progress=progress and sys.stderr.isatty())

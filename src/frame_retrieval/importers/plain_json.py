@@ -41,6 +41,7 @@ import numpy as np
 
 from frame_retrieval import attributes as attr_rules
 from frame_retrieval.importers._stats import LabelCounts
+from frame_retrieval.limits import InputLimitError, InputLimits, check_json_depth, describe_unicode_error
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, FINE_CATEGORIES, check_attribute
 
@@ -368,9 +369,74 @@ def _reject_constant(name: str) -> Any:
     raise ValueError(f"JSON constant {name} (NaN/Infinity are not allowed; use finite numbers)")
 
 
-def _parse_json(text: str, where: str) -> Any:
+class InputFileError(ValueError):
+    """An input file cannot be read as UTF-8 JSON within the limits; ``problem`` and ``fix`` say why and what to do."""
+
+    def __init__(self, path: Path, problem: str, fix: str) -> None:
+        super().__init__(f"{path}: {problem}. Fix: {fix}")
+        self.problem, self.fix = problem, fix
+
+
+def read_text_file(path: str | Path, what: str, limits: InputLimits | None = None) -> str:
+    """The UTF-8 text of an input file, refused when it is a folder, unreadable, not UTF-8 or over ``max_input_bytes``.
+
+    Raises:
+        FileNotFoundError: no such file.
+        InputFileError: any other problem, naming the file, what is wrong and the fix.
+    """
+    p = Path(path)
+    limits = limits or InputLimits.from_env()
+    if p.is_dir():
+        raise InputFileError(p, f"the {what} is a folder", f"give the path of a {what} (a file)")
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: the {what} does not exist; check the path.")
+    try:
+        size = p.stat().st_size
+        if size > limits.max_input_bytes:
+            raise InputFileError(p, str(limits.refuse("max_input_bytes", f"the {what} is too large", size)),
+                                 "split the input into several files, or raise the limit")
+        raw = p.read_bytes()
+    except PermissionError:
+        raise InputFileError(p, f"the {what} cannot be read (permission denied)",
+                             "make it readable (chmod u+r) or copy it somewhere readable") from None
+    except OSError as exc:
+        raise InputFileError(p, f"the {what} cannot be read ({exc.strerror or exc})", "check the path") from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputFileError(p, f"the {what} is not UTF-8 text: {describe_unicode_error(exc)}",
+                             "save the file as UTF-8 (JSON files are UTF-8)") from None
+
+
+def read_json_file(path: str | Path, what: str, limits: InputLimits | None = None, *, fix: str) -> Any:
+    """Read a JSON input file within ``limits`` (size, UTF-8, nesting depth, no NaN/Infinity); ``fix`` ends messages.
+
+    Raises:
+        FileNotFoundError: no such file.
+        InputFileError: the file is unreadable, too large, not UTF-8, nested too deep or not valid JSON.
+    """
+    p = Path(path)
+    limits = limits or InputLimits.from_env()
+    text = read_text_file(p, what, limits)
+    try:
+        check_json_depth(text, f"the {what}", limits)
+        return json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        raise InputFileError(p, f"the {what} is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
+                             fix) from None
+    except (InputLimitError, ValueError, RecursionError) as exc:
+        raise InputFileError(p, str(exc).rstrip(".") if str(exc) else "nested too deep", fix) from None
+
+
+def _parse_json(text: str, where: str, limits: InputLimits | None = None) -> Any:
+    try:
+        check_json_depth(text, "the document", limits)
+    except InputLimitError as exc:
+        raise SceneGraphFormatError(where, [str(exc)]) from None
     try:
         return json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:  # pragma: no cover - the depth check above comes first
+        raise SceneGraphFormatError(where, ["nested too deep to parse. Fix: flatten the document"]) from None
     except json.JSONDecodeError as exc:
         raise SceneGraphFormatError(
             where, [f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}. Fix: correct the JSON syntax"]
@@ -383,12 +449,21 @@ def _is_number(x: Any) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
+def _is_finite(x: int | float) -> bool:
+    """False for NaN/inf and for integers beyond the float range (``10**400``), which ``math.isfinite`` cannot take."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
 class _Checker:
     """Collects problems while turning scene documents into :class:`Scene` s."""
 
-    def __init__(self) -> None:
+    def __init__(self, limits: InputLimits | None = None) -> None:
         self.problems: list[str] = []
         self.explicit_labels = 0
+        self.limits = limits or InputLimits.from_env()
 
     def err(self, where: str, what: str, fix: str) -> None:
         self.problems.append(f"{where}: {what}. Fix: {fix}")
@@ -428,8 +503,10 @@ class _Checker:
         if not (isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v)):
             self.err(where, f"must be a list of 3 numbers, the {what}; got {v!r}", "write it as [x, y, z]")
             return None
-        if not all(math.isfinite(x) for x in v):
-            self.err(where, f"has a non-finite value {v!r}", "use finite numbers")
+        if not all(_is_finite(x) for x in v):
+            shown = [x if not isinstance(x, int) or _is_finite(x) else f"<{len(str(abs(x)))}-digit integer>" for x in v]
+            self.err(where, f"has a non-finite or out-of-range value {shown}",
+                     "use finite numbers in metres (within ±1e308)")
             return None
         if size and any(x < 0 for x in v):
             self.err(where, f"has a negative extent {v!r}", "size is the (x, y, z) extent in metres and must be >= 0")
@@ -504,7 +581,13 @@ class _Checker:
         object_ids: set[str] = set()
         raw_objects = doc.get("objects", [])
         if not isinstance(raw_objects, list):
-            self.err(f"{where}.objects", f"must be a list, got {type(raw_objects).__name__}", "use [] for no objects")
+            self.err(f"{where}.objects", f"must be a list of object dicts, got {type(raw_objects).__name__}",
+                     'write "objects": [{"object_id": ..., "category": ..., "center": [x, y, z], "size": [x, y, z]}]')
+            raw_objects = []
+        if len(raw_objects) > self.limits.max_elements:
+            self.err(f"{where}.objects", str(self.limits.refuse("max_elements", "lists too many objects",
+                                                                 len(raw_objects))).rstrip("."),
+                     "split the scene, or raise the limit")
             raw_objects = []
         for j, o in enumerate(raw_objects):
             node, vis = self.object(o, f"{where}.objects[{j}]", sid or "scene", room_ids, object_ids)
@@ -582,7 +665,7 @@ class _Checker:
             self.err(f"{where}.extra", f"must be a JSON object, got {type(extra).__name__}", "use {} or leave it out")
         visual = o.get("visual")
         if visual is not None and not (
-            isinstance(visual, list) and visual and all(_is_number(x) and math.isfinite(x) for x in visual)
+            isinstance(visual, list) and visual and all(_is_number(x) and _is_finite(x) for x in visual)
         ):
             self.err(f"{where}.visual", "must be a non-empty list of finite numbers (the object's image embedding)",
                      "write it as [0.12, -0.03, ...] or leave it out for every object")
@@ -613,7 +696,14 @@ class _Checker:
         return node, [float(x) for x in visual] if visual is not None else None
 
 
-def _scene_docs(path: Path) -> list[tuple[Any, str]]:
+def _read_scene_text(path: Path, limits: InputLimits | None) -> str:
+    try:
+        return read_text_file(path, "scene-graph file", limits)
+    except InputFileError as exc:
+        raise SceneGraphFormatError(str(path), [f"{exc.problem}. Fix: {exc.fix}"]) from None
+
+
+def _scene_docs(path: Path, limits: InputLimits | None = None) -> list[tuple[Any, str]]:
     """(scene document, its place for messages) from a file, a .jsonl file or a folder of .json files."""
     if path.is_dir():
         files = sorted(path.glob("*.json"))
@@ -621,7 +711,7 @@ def _scene_docs(path: Path) -> list[tuple[Any, str]]:
             raise FileNotFoundError(f"No *.json files in folder {path}; put one scene per file there.")
         out: list[tuple[Any, str]] = []
         for f in files:
-            doc = _parse_json(f.read_text(encoding="utf-8"), str(f))
+            doc = _parse_json(_read_scene_text(f, limits), str(f), limits)
             if isinstance(doc, dict) and "scenes" in doc:
                 out += _top_level(doc, str(f), str(path))
             else:
@@ -629,16 +719,16 @@ def _scene_docs(path: Path) -> list[tuple[Any, str]]:
         return out
     if not path.is_file():
         raise FileNotFoundError(f"Scene-graph file {path} does not exist; pass --file SCENES.json (or .jsonl, or a folder).")
-    text = path.read_text(encoding="utf-8")
+    text = _read_scene_text(path, limits)
     if path.suffix.lower() == ".jsonl":
         docs = []
         for n, line in enumerate(text.splitlines(), start=1):
             if line.strip():
-                docs.append((_parse_json(line, f"{path} line {n}"), f"line {n}"))
+                docs.append((_parse_json(line, f"{path} line {n}", limits), f"line {n}"))
         if not docs:
             raise SceneGraphFormatError(str(path), ["the file has no scenes. Fix: write one scene object per line"])
         return docs
-    return _top_level(_parse_json(text, str(path)), "", str(path))
+    return _top_level(_parse_json(text, str(path), limits), "", str(path))
 
 
 def _top_level(doc: Any, prefix: str, source: str) -> list[tuple[Any, str]]:
@@ -653,20 +743,26 @@ def _top_level(doc: Any, prefix: str, source: str) -> list[tuple[Any, str]]:
     return [(s, f"{prefix}{sep}scenes[{i}]") for i, s in enumerate(doc["scenes"])]
 
 
-def read_scene_graphs(path: str | Path) -> tuple[list[Scene], int]:
+def read_scene_graphs(path: str | Path, limits: InputLimits | None = None) -> tuple[list[Scene], int]:
     """Parse and validate a plain-JSON scene-graph file (or ``.jsonl`` file, or folder) into scenes.
 
     Returns:
         (scenes with labels derived and a ``"visual"`` array ``[n_objects, d_vis]`` where given, number of objects
         with explicit labels). No ``"text"`` array yet (:func:`write_memory` adds it).
 
+    Args:
+        path: the file, ``.jsonl`` file or folder.
+        limits: file size, JSON depth and objects-per-scene limits (default :meth:`InputLimits.from_env`).
+
     Raises:
-        SceneGraphFormatError: every problem found (place, what, fix).
+        SceneGraphFormatError: every problem found (place, what, fix); also a file that is not UTF-8, too large
+            or nested too deep, and an import without any object.
         FileNotFoundError: the path does not exist.
     """
     path = Path(path)
-    docs = _scene_docs(path)
-    c = _Checker()
+    limits = limits or InputLimits.from_env()
+    docs = _scene_docs(path, limits)
+    c = _Checker(limits)
     parsed: list[tuple[Scene, list[list[float] | None], str]] = []
     seen: set[str] = set()
     for doc, where in docs:
@@ -675,6 +771,9 @@ def read_scene_graphs(path: str | Path) -> tuple[list[Scene], int]:
             parsed.append((res[0], res[1], where))
     if not docs:
         c.err("scenes", "is empty", "give at least one scene")
+    elif parsed and not c.problems and not any(s.n_objects for s, _, _ in parsed):
+        c.err("scenes", f"hold no objects ({len(parsed)} scene(s), 0 objects), so there is nothing to import",
+              "give every scene its 'objects' (a scene memory without objects cannot be queried)")
     # visual: all or nothing, one length
     with_vis = [(s, w, v) for s, vs, w in parsed for v in vs if v is not None]
     if with_vis:
@@ -707,6 +806,7 @@ def import_scene_graphs(
     force: bool = False,
     append: bool = False,
     progress: bool = False,
+    limits: InputLimits | None = None,
 ) -> ImportReport:
     """Import a plain-JSON scene-graph file (or ``.jsonl`` / folder) into a memory root; returns the report.
 
@@ -718,8 +818,9 @@ def import_scene_graphs(
         force: replace an existing memory root (with ``append``: replace scenes with the same ids).
         append: add the scenes to the memory root at ``out``.
         progress: progress bars (on a terminal).
+        limits: input size limits (default :meth:`InputLimits.from_env`; see :mod:`frame_retrieval.limits`).
     """
-    scenes, n_explicit = read_scene_graphs(path)
+    scenes, n_explicit = read_scene_graphs(path, limits)
     report = ImportReport(source=SOURCE_NAME, explicit_labels=n_explicit)
     meta = {"source": SOURCE_NAME, "synthetic": False, "file": Path(path).name}
     return write_memory(scenes, out, report, meta, text_encoder=text_encoder, force=force, append=append,
