@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from frame_retrieval.limits import InputLimitError, check_json_depth, describe_unicode_error
 from frame_retrieval._io import atomic_write_bytes
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, check_attribute
@@ -135,20 +136,48 @@ def _jsonable(value: Any, source: str, where: str) -> Any:
 def _reject_constant(name: str) -> Any:
     raise ValueError(f"JSON constant {name} (NaN/Infinity are not allowed)")
 
+def _read_bytes(path: Path, what: str) -> bytes:
+    """The bytes of a store file, or a :class:`MemoryFormatError` that says why it cannot be read."""
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise _fail(
+            str(path),
+            "",
+            f"{what} not found",
+            "check the path; a memory root holds memory.json and scenes/<scene_id>.json",
+        ) from None
+    except IsADirectoryError:
+        raise _fail(
+            str(path), "", f"the {what} is a folder, not a file", f"remove or rename that folder; {path.name} must be a file"
+        ) from None
+    except PermissionError:
+        raise _fail(str(path), "", f"the {what} cannot be read (permission denied)", "make it readable (chmod u+r)") from None
+    except OSError as e:
+        raise _fail(str(path), "", f"the {what} cannot be read ({e.strerror or e})", "check the file and the disk") from None
+
+
 
 def _read_json(path: Path, what: str, raw: bytes | None = None) -> Any:
     if raw is None:
-        try:
-            raw = path.read_bytes()
-        except FileNotFoundError:
-            raise _fail(
-                str(path),
-                "",
-                f"{what} not found",
-                "check the path; a memory root holds memory.json and scenes/<scene_id>.json",
-            ) from None
+        raw = _read_bytes(path, what)
     try:
-        return json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise _fail(
+            str(path),
+            "",
+            f"is not UTF-8 text ({describe_unicode_error(e)})",
+            "the file is corrupt or not a FRAME file; restore it, or re-create it with frame_retrieval.memory.store",
+        ) from None
+    try:
+        check_json_depth(text, f"the {what}")
+    except InputLimitError as e:
+        raise _fail(str(path), "", str(e).rstrip("."), "the file is corrupt; restore or re-create it") from None
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:  # pragma: no cover - the depth check comes first
+        raise _fail(str(path), "", "is nested too deep to parse", "restore or re-create the file") from None
     except ValueError as e:
         raise _fail(
             str(path),
@@ -231,8 +260,11 @@ def _check_vec3(v: Any, source: str, where: str, *, nonneg: bool = False) -> tup
         raise _fail(
             source, where, f"must be a list of 3 numbers (x, y, z in metres, z up), got {v!r}", "write it as [x, y, z]"
         )
-    if not all(math.isfinite(x) for x in v):
-        raise _fail(source, where, f"has a non-finite value {v!r}", "use finite numbers (bbox centre/size in metres)")
+    if not all(_is_finite(x) for x in v):
+        shown = [x if _is_finite(x) or not isinstance(x, int) else f"<{len(str(abs(x)))}-digit integer>" for x in v]
+        raise _fail(
+            source, where, f"has a non-finite or out-of-range value {shown}", "use finite numbers (bbox centre/size in metres)"
+        )
     if nonneg and any(x < 0 for x in v):
         raise _fail(
             source,
@@ -241,6 +273,14 @@ def _check_vec3(v: Any, source: str, where: str, *, nonneg: bool = False) -> tup
             "bbox size is the (x, y, z) extent in metres and must be >= 0",
         )
     return (float(v[0]), float(v[1]), float(v[2]))
+
+def _is_finite(x: float) -> bool:
+    """False for NaN/inf and integers beyond the float range (``10**400``, which ``math.isfinite`` cannot take)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
 
 
 def _validate_scene_doc(doc: Any, source: str) -> None:
@@ -651,7 +691,8 @@ def _load_with_doc(json_path: Path, st_path: Path) -> tuple[Scene, dict[str, Any
             "",
             "scene file not found",
             "check the path / scene id; list the scenes with MemoryStore(root).scene_ids()",
-        ) from None
+        )
+    raw = _read_bytes(json_path, "scene file")
     doc = _read_json(json_path, "scene file", raw)
     _validate_scene_doc(doc, source)
     try:
@@ -662,7 +703,8 @@ def _load_with_doc(json_path: Path, st_path: Path) -> tuple[Scene, dict[str, Any
             "",
             f"arrays file missing (the scene's JSON {json_path.name} lists {sorted(doc['arrays'])})",
             "restore the file or re-save the scene",
-        ) from None
+        )
+    blob = _read_bytes(st_path, "arrays file")
     if hashlib.sha256(blob).hexdigest() != doc["arrays_sha256"]:
         raise _fail(
             str(st_path),
@@ -725,6 +767,20 @@ class MemoryStore:
 
     ``MemoryStore(root)`` (same as :meth:`open`) opens an existing root; :meth:`create` makes a new one.
     Scenes keep the order in which they were first saved.
+        if self.root.exists() and not self.root.is_dir():
+            raise _fail(
+                str(self.root),
+                "",
+                "is a file, not a memory root (a memory root is a folder holding memory.json and scenes/)",
+                "point at the folder made by `frame world build` or `frame import ...`, not at a file in it",
+            )
+        if not self.root.exists():
+            raise _fail(
+                str(self.root),
+                "",
+                "no memory index here: the folder does not exist",
+                "check the path; build a memory with `frame world build --out DIR` or `frame import ... --out DIR`",
+            )
     """
 
     def __init__(self, root: str | os.PathLike[str]) -> None:
@@ -788,6 +844,18 @@ class MemoryStore:
         if not isinstance(doc["meta"], dict):
             raise _fail(src, "meta", "must be a JSON object", "use {} for no metadata")
         if not isinstance(doc["scenes"], list):
+            n = s["n_objects"]
+            if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+                raise _fail(
+                    src, f"scenes[{i}].n_objects", f"must be a non-negative integer, got {n!r}",
+                    "rebuild the index with MemoryStore.reindex()",
+                )
+            for key in ("sha256", "content_sha256"):
+                if not isinstance(s[key], str) or not re.fullmatch(r"[0-9a-f]{64}", s[key]):
+                    raise _fail(
+                        src, f"scenes[{i}].{key}", f"must be a sha256 hex string, got {s[key]!r}",
+                        "rebuild the index with MemoryStore.reindex()",
+                    )
             raise _fail(src, "scenes", "must be a list", "use [] for no scenes")
         seen: set[str] = set()
         for i, s in enumerate(doc["scenes"]):
