@@ -38,6 +38,89 @@ FORMAT_VERSION = 1
 _PARAM_NAMES = ("W1", "b1", "W2", "b2", "W3", "b3")
 
 
+class ProbeFormatError(ValueError):
+    """A probe directory's file is unreadable or breaks the format; the message names file, field and fix."""
+
+
+#: Manifest field -> (check, what it must be). ``hash``, ``attributes``, ``input_kind``, ``input_dim`` and ``config``
+#: are required; the rest default to empty values when absent (older manifests).
+_MANIFEST_TYPES: dict[str, tuple[Any, str]] = {
+    "attributes": (lambda v: isinstance(v, list) and all(isinstance(a, str) for a in v), "a list of attribute names"),
+    "input_kind": (lambda v: isinstance(v, str), "a string ('vis', 'vt' or 't')"),
+    "input_dim": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v > 0, "a positive integer"),
+    "config": (lambda v: isinstance(v, dict), "a JSON object (the training configuration)"),
+    "hash": (lambda v: isinstance(v, str), "a sha256 hex string"),
+    "vocabulary": (lambda v: isinstance(v, list), "a list of attribute names"),
+    "hidden": (lambda v: isinstance(v, list), "a list of two layer widths"),
+    "encoders": (lambda v: isinstance(v, dict) and all(isinstance(x, str) for x in v.values()),
+                 "a JSON object name -> encoder id"),
+    "data_hash": (lambda v: isinstance(v, str), "a string"),
+    "counts": (lambda v: isinstance(v, dict) and all(
+        isinstance(c, dict) and all(isinstance(n, int) and not isinstance(n, bool) for n in c.values())
+        for c in v.values()), 'a JSON object attribute -> {"n_pos": int, "n_neg": int}'),
+    "skipped": (lambda v: isinstance(v, dict) and all(isinstance(x, str) for x in v.values()),
+                "a JSON object attribute -> reason"),
+    "extra": (lambda v: isinstance(v, dict), "a JSON object"),
+}
+_MANIFEST_DEFAULTS: dict[str, Any] = {"counts": {}, "skipped": {}, "encoders": {}, "data_hash": "", "extra": {}}
+
+
+def _read_file(path: Path, what: str) -> bytes:
+    try:
+        return path.read_bytes()
+    except IsADirectoryError:
+        raise ProbeFormatError(f"{path}: the {what} is a folder, not a file. Fix: restore the file or retrain.") from None
+    except OSError as e:
+        raise ProbeFormatError(f"{path}: the {what} cannot be read ({e.strerror or e}). Fix: check the file.") from None
+
+
+def _parse_json_file(path: Path, what: str) -> Any:
+    from frame_retrieval.limits import InputLimitError, check_json_depth, describe_unicode_error
+
+    raw = _read_file(path, what)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ProbeFormatError(
+            f"{path}: the {what} is not UTF-8 text ({describe_unicode_error(e)}); it is corrupt. "
+            "Fix: restore it, or retrain with `frame probes train`."
+        ) from None
+    try:
+        check_json_depth(text, f"{path}: the {what}")
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ProbeFormatError(
+            f"{path}: the {what} is not valid JSON ({e.msg} at line {e.lineno} column {e.colno}). "
+            "Fix: restore it, or retrain with `frame probes train`."
+        ) from None
+    except (InputLimitError, RecursionError) as e:
+        raise ProbeFormatError(f"{e} Fix: restore the file, or retrain.") from None
+
+
+def _read_manifest(mpath: Path) -> dict[str, Any]:
+    """The validated manifest (absent optional fields filled with their empty defaults)."""
+    m = _parse_json_file(mpath, "probe manifest")
+    if not isinstance(m, dict) or m.get("format") != "frame-probes":
+        raise ProbeFormatError(f"{mpath} is not a frame probe manifest (missing 'format': 'frame-probes').")
+    if m.get("format_version") != FORMAT_VERSION:
+        raise ProbeFormatError(
+            f"{mpath}: unsupported format_version {m.get('format_version')!r}; this code reads {FORMAT_VERSION}."
+        )
+    required = ("attributes", "input_kind", "input_dim", "config", "hash")
+    missing = [k for k in required if k not in m]
+    if missing:
+        raise ProbeFormatError(f"{mpath} lacks field(s) {missing}. Fix: restore the file or retrain.")
+    for key, (ok, what) in _MANIFEST_TYPES.items():
+        if key in m and not ok(m[key]):
+            raise ProbeFormatError(
+                f"{mpath}: field {key!r} must be {what}; got {type(m[key]).__name__} {str(m[key])[:60]!r}. "
+                "Fix: restore the file or retrain with `frame probes train`."
+            )
+    if list(m.get("vocabulary", [])) != list(ATTRIBUTES):
+        raise ProbeFormatError(f"{mpath}: the probes were trained on a different attribute vocabulary than this code's.")
+    return {**_MANIFEST_DEFAULTS, **m}
+
+
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     """Numerically stable logistic function, float32."""
     out = np.empty_like(x, dtype=np.float32)
@@ -214,6 +297,12 @@ class ProbeSet:
         """Write ``probes.safetensors`` and ``manifest.json`` into ``directory`` (atomically); returns the dir."""
         from safetensors.numpy import save_file
 
+        bad = [k for k in _PARAM_NAMES if not np.isfinite(self.params[k]).all()]
+        if bad:
+            raise ProbeFormatError(
+                f"Refusing to save probes with NaN/inf weights in {bad} (training diverged?). Fix: retrain, e.g. with "
+                "a lower learning rate; nothing was written."
+            )
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{WEIGHTS_FILE}.", suffix=".tmp")
@@ -232,55 +321,78 @@ class ProbeSet:
 
     @classmethod
     def load(cls, directory: str | os.PathLike[str]) -> ProbeSet:
-        """Load a probe set written by :meth:`save`; fails clearly on missing files, bad manifests or a hash mismatch."""
-        from safetensors.numpy import load_file
+        """Load a probe set written by :meth:`save`, validating every file and field.
+
+        Raises:
+            FileNotFoundError: the folder or one of its two files is missing.
+            ProbeFormatError: a file is unreadable (a folder, not UTF-8, not JSON, not safetensors, truncated), a
+                manifest field has the wrong type, a weight is NaN/inf, or the files do not match their hash; the
+                message names the file, the field and the fix.
+        """
+        from safetensors.numpy import load as load_bytes
 
         d = Path(directory)
+        if d.exists() and not d.is_dir():
+            raise FileNotFoundError(
+                f"{str(d)!r} is a file, not a probe directory (a folder holding {MANIFEST_FILE} and {WEIGHTS_FILE}). "
+                "Point at the folder given to `frame probes train --out`."
+            )
         if not d.is_dir():
             raise FileNotFoundError(
                 f"Probe directory {str(d)!r} does not exist. Train probes with: frame probes train ..."
             )
         mpath, wpath = d / MANIFEST_FILE, d / WEIGHTS_FILE
         for p in (mpath, wpath):
-            if not p.is_file():
+            if not p.exists():
                 raise FileNotFoundError(
                     f"{str(d)!r} is not a probe directory: {p.name} is missing (expected {MANIFEST_FILE} and {WEIGHTS_FILE})."
                 )
+        m = _read_manifest(mpath)
+        blob = _read_file(wpath, "weights file")
         try:
-            m = json.loads(mpath.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{mpath} is not valid JSON: {e}") from None
-        if not isinstance(m, dict) or m.get("format") != "frame-probes":
-            raise ValueError(f"{mpath} is not a frame probe manifest (missing 'format': 'frame-probes').")
-        if m.get("format_version") != FORMAT_VERSION:
-            raise ValueError(
-                f"{mpath}: unsupported format_version {m.get('format_version')!r}; this code reads {FORMAT_VERSION}."
-            )
-        required = ("attributes", "input_kind", "input_dim", "config", "hash")
-        missing = [k for k in required if k not in m]
-        if missing:
-            raise ValueError(f"{mpath} lacks field(s) {missing}.")
-        if list(m.get("vocabulary", [])) != list(ATTRIBUTES):
-            raise ValueError(f"{mpath}: the probes were trained on a different attribute vocabulary than this code's.")
-        params = load_file(str(wpath))
+            params = load_bytes(blob)
+        except Exception as e:  # safetensors raises its own SafetensorError (not a ValueError) on corrupt bytes
+            raise ProbeFormatError(
+                f"{wpath} is not a readable safetensors file ({type(e).__name__}: {e}); it is truncated or corrupt. "
+                "Fix: restore it, or retrain with `frame probes train`."
+            ) from None
+        missing_keys = [k for k in _PARAM_NAMES if k not in params]
         extra_keys = sorted(set(params) - set(_PARAM_NAMES))
-        if extra_keys:
-            raise ValueError(f"{wpath} holds unexpected tensors {extra_keys}; expected {list(_PARAM_NAMES)}.")
-        ps = cls(
-            attributes=list(m["attributes"]),
-            input_kind=m["input_kind"],
-            params=params,
-            config=ProbeConfig.from_dict(m["config"]),
-            counts={a: {k: int(v) for k, v in c.items()} for a, c in m.get("counts", {}).items()},
-            skipped=dict(m.get("skipped", {})),
-            encoders=dict(m.get("encoders", {})),
-            data_hash=str(m.get("data_hash", "")),
-            extra=dict(m.get("extra", {})),
-        )
-        if ps.input_dim != int(m["input_dim"]):
-            raise ValueError(f"{mpath}: input_dim {m['input_dim']} disagrees with the weights ({ps.input_dim}).")
+        if missing_keys or extra_keys:
+            raise ProbeFormatError(
+                f"{wpath} holds tensors {sorted(params)}; expected exactly {list(_PARAM_NAMES)} "
+                f"(missing {missing_keys}, unexpected {extra_keys}). Fix: restore the file or retrain."
+            )
+        for k in _PARAM_NAMES:
+            arr = params[k]
+            if arr.dtype != np.float32:
+                raise ProbeFormatError(
+                    f"{wpath}: tensor {k} has dtype {arr.dtype}; probe weights are float32. Fix: restore or retrain."
+                )
+            bad = int((~np.isfinite(arr)).sum())
+            if bad:
+                raise ProbeFormatError(
+                    f"{wpath}: tensor {k} has {bad} NaN/inf value(s) of {arr.size}; such probes would rank every "
+                    "object at nan or 1.0. Fix: retrain the probes (lower the learning rate if training diverged)."
+                )
+        try:
+            ps = cls(
+                attributes=list(m["attributes"]),
+                input_kind=m["input_kind"],
+                params=params,
+                config=ProbeConfig.from_dict(m["config"]),
+                counts={a: {k: int(v) for k, v in c.items()} for a, c in m["counts"].items()},
+                skipped=dict(m["skipped"]),
+                encoders=dict(m["encoders"]),
+                data_hash=str(m["data_hash"]),
+                extra=dict(m["extra"]),
+            )
+        except (ValueError, TypeError) as e:
+            raise ProbeFormatError(f"{d}: the probe files do not fit together: {e} Fix: restore them or retrain.") from None
+        if ps.input_dim != m["input_dim"]:
+            raise ProbeFormatError(f"{mpath}: input_dim {m['input_dim']} disagrees with the weights ({ps.input_dim}).")
         if ps.hash != m["hash"]:
-            raise ValueError(
+            raise ProbeFormatError(
                 f"{d}: the probe files do not match their manifest hash (stored {str(m['hash'])[:12]}..., "
                 f"computed {ps.hash[:12]}...). The files were modified or mixed; retrain or restore them."
             )
@@ -288,9 +400,15 @@ class ProbeSet:
 
     @staticmethod
     def load_report(directory: str | os.PathLike[str]) -> dict[str, Any] | None:
-        """The validation report saved beside the probes (``report.json``), or None."""
+        """The validation report saved beside the probes (``report.json``), or None.
+
+        Raises:
+            ProbeFormatError: the report is unreadable or not a JSON object.
+        """
         p = Path(directory) / REPORT_FILE
-        if not p.is_file():
+        if not p.exists():
             return None
-        rep: dict[str, Any] = json.loads(p.read_text(encoding="utf-8"))
+        rep = _parse_json_file(p, "validation report")
+        if not isinstance(rep, dict):
+            raise ProbeFormatError(f"{p} must hold a JSON object; got {type(rep).__name__}. Fix: retrain to rewrite it.")
         return rep
