@@ -118,7 +118,8 @@ def test_lexicon_phrasings(query: str, weights: dict[str, float], exclusions: di
     assert d.weights == pytest.approx(weights) and set(d.weights) == set(weights)
     assert d.exclusions == pytest.approx(exclusions) and set(d.exclusions) == set(exclusions)
     assert d.backend == "lexicon"
-    assert d.unknown == []
+    # the only out-of-vocabulary word of the table ("a marble sculpture thing") is reported in `unknown`
+    assert d.unknown == (["marble"] if "marble" in query else [])
 
 
 def test_lexicon_table_size() -> None:

@@ -25,7 +25,6 @@ import logging
 import math
 import os
 import re
-import sys
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -938,13 +937,10 @@ class MemoryStore:
         return scene
 
     def iter_scenes(self, progress: bool = False) -> Iterator[Scene]:
-        """Yield every scene in index order (validated); a tqdm bar on stderr when ``progress`` and stderr is a tty."""
-        ids = self.scene_ids()
-        if progress and sys.stderr.isatty():
-            from tqdm import tqdm
+        """Yield every scene in index order (validated); progress on stderr when ``progress`` (``frame_retrieval._progress``)."""
+        from frame_retrieval._progress import progress_iter
 
-            ids = tqdm(ids, desc="scenes", unit="scene")
-        for sid in ids:
+        for sid in progress_iter(self.scene_ids(), "reading scenes", "scene", enabled=progress):
             yield self.load(sid)
 
     def __iter__(self) -> Iterator[Scene]:
@@ -992,11 +988,9 @@ class MemoryStore:
         A scene that fails validation raises before any of its files are written; the scenes saved before it stay
         saved and are indexed (the index is written on the way out, also on error).
         """
-        items: Iterable[Scene] = scenes
-        if progress and sys.stderr.isatty():
-            from tqdm import tqdm
+        from frame_retrieval._progress import progress_iter
 
-            items = tqdm(scenes, desc="saving scenes", unit="scene")
+        items: Iterable[Scene] = progress_iter(scenes, "saving scenes", "scene", enabled=progress)
         written = 0
         try:
             for scene in items:
@@ -1030,11 +1024,9 @@ class MemoryStore:
         d = self.root / SCENES_DIR
         on_disk = sorted(p.name[: -len(".json")] for p in d.glob("*.json") if not p.name.startswith("."))
         order = [s for s in self._scenes if s in on_disk] + [s for s in on_disk if s not in self._scenes]
-        ids: Iterable[str] = order
-        if progress and sys.stderr.isatty():
-            from tqdm import tqdm
+        from frame_retrieval._progress import progress_iter
 
-            ids = tqdm(order, desc="reindexing", unit="scene")
+        ids: Iterable[str] = progress_iter(order, "reindexing", "scene", enabled=progress)
         entries: dict[str, dict[str, Any]] = {}
         for sid in ids:
             json_path, st_path = self._paths(sid)

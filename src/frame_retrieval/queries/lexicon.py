@@ -39,6 +39,9 @@ from frame_retrieval.queries import lexicon_data as D
 from frame_retrieval.queries.base import NOTE_NOTHING_RECOGNISED, NOTE_ONLY_EXCLUSIONS, Decomposition
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, FAMILY_OF, FINE_TO_SUPER
 
+#: first words of the note when the object asked for has no category in the vocabulary ("a ceramic vase")
+NOTE_TARGET_UNKNOWN: Final[str] = "the object asked for is not in the vocabulary"
+
 # ---------------------------------------------------------------------------------------------------------------
 # the phrase table
 # ---------------------------------------------------------------------------------------------------------------
@@ -49,7 +52,7 @@ _ROUGHNESS_ANTONYM: Final[dict[str, str]] = {"roughness_glossy": "roughness_matt
 @dataclass(frozen=True, slots=True)
 class _Entry:
     """One phrase of the table. ``kind`` is one of attr, hedge, hedge_prop, neg, loc, with, for, boundary,
-    comma, rel, coord, null."""
+    comma, rel, coord, null, oov (an object noun outside the vocabulary)."""
 
     kind: str
     attrs: tuple[str, ...] = ()
@@ -60,6 +63,7 @@ class _Entry:
     default: bool = False  # yields to another stated material
     fallback: str | None = None  # hedge_prop: the attribute it means when no property follows
     opens_with: bool = False  # negations like "without": nouns after them are parts
+    func: bool = False  # a function phrase ("to sit on"): a category only when the query names no object
 
 
 def _plural(phrase: str) -> str:
@@ -108,6 +112,18 @@ def _build_table() -> dict[tuple[str, ...], _Entry]:
                         put(plural, entry)
                 else:
                     put(_plural(singular), _Entry("attr", attrs=(attr,), noun=True, noun_pos=False))
+    for attr, phrases in D.FUNCTION_PHRASES.items():
+        if attr not in ATTRIBUTE_INDEX:
+            raise ValueError(f"lexicon lists unknown attribute {attr!r}")
+        for raw in phrases:
+            put(raw, _Entry("attr", attrs=(attr,), noun=True, func=True))
+    for raw in D.OOV_NOUNS:
+        singular, has_plural, plural = raw.partition("|")
+        for form in (singular, plural if has_plural else _plural(singular)):
+            if tuple(form.split()) in table:
+                # an out-of-vocabulary noun must not shadow a phrase of the vocabulary: fail at build time
+                raise ValueError(f"lexicon OOV noun {form!r} is already a phrase of the table")
+            put(form, _Entry("oov"))
     for p, w in D.HEDGES_BOTH.items():
         put(p, _Entry("hedge", weight=w, direction="both"))
     for p, w in D.HEDGES_POST.items():
@@ -192,6 +208,8 @@ class _Item:
     negated: bool = False
     dropped: bool = False
     targets: list[int] = field(default_factory=list)
+    scope: str | None = None  # the scope the item lies in: loc, with, for, or anchor (an anchor's sentence)
+    oov: bool = False  # an out-of-vocabulary object noun at the head of the target's noun phrase
 
     @property
     def is_attr(self) -> bool:
@@ -206,8 +224,17 @@ class _Item:
         return self.is_attr and not self.is_category
 
 
-def _match(tokens: list[str]) -> list[_Item]:
+_SENTENCE_ENDS: Final[frozenset[str]] = frozenset({".", "!", "?"})
+_HAS_OOV: Final[int] = 1  # a query with an out-of-vocabulary noun
+_HAS_FUNC: Final[int] = 2  # a query with a function phrase
+
+
+def _match(tokens: list[str]) -> tuple[list[_Item], list[int], int]:
+    """Longest-match items of ``tokens``, the indices of the sentence ends among them, and the flags
+    ``_HAS_OOV | _HAS_FUNC`` of the rules only some queries need (so the usual query skips them)."""
     items: list[_Item] = []
+    ends: list[int] = []
+    flags = 0
     i, n = 0, len(tokens)
     while i < n:
         limit = min(_MAX_LEN_BY_FIRST.get(tokens[i], 0), n - i)
@@ -215,14 +242,22 @@ def _match(tokens: list[str]) -> list[_Item]:
             key = tuple(tokens[i : i + length])
             entry = _TABLE.get(key)
             if entry is not None:
-                items.append(_Item(entry.kind, " ".join(key), entry=entry, attrs=entry.attrs))
+                kind = entry.kind
+                if kind == "oov":
+                    kind = "word"  # an out-of-vocabulary noun is a plain word to every rule; only the report names it
+                    flags |= _HAS_OOV
+                elif kind == "boundary" and key[0] in _SENTENCE_ENDS:
+                    ends.append(len(items))
+                elif entry.func:
+                    flags |= _HAS_FUNC
+                items.append(_Item(kind, " ".join(key), entry=entry, attrs=entry.attrs))
                 i += length
                 break
         else:
             tok = tokens[i]
             items.append(_Item("filler" if tok in D.FILLERS else "word", tok))
             i += 1
-    return items
+    return items, ends, flags
 
 
 def _resolve_nouns(items: list[_Item]) -> None:
@@ -248,17 +283,48 @@ def _resolve_nouns(items: list[_Item]) -> None:
 
 
 def _apply_scopes(items: list[_Item]) -> None:
-    """Drop location attributes and nouns inside "with"/"for" phrases."""
+    """Drop location attributes and nouns inside "with"/"for" phrases; record each item's scope.
+
+    Three sentence rules refine where a location phrase ends:
+
+    * **motion goal**: after a motion verb ("walk", "head", "go", ...) a particle before "to" is not a location
+      ("walk *over* to the chair", "head *back over* to the lamp"), and a path passed on the way ends at the goal
+      ("walk past the bed *to* the chair", "go around the sofa *to* the lamp");
+    * **leading locative**: a location phrase that opens its sentence, before any attribute, names an anchor or a
+      region and ends at "there", "it", a copula or a verb ("in the corner *there* is a chair", "next to the bed
+      *stands* a lamp");
+    * **copula**: any location phrase ends at "is"/"are" ("the chair next to the table *is* wooden").
+    """
     scope: str | None = None
+    leading = False  # the open location phrase began its sentence, before any attribute
+    path = False  # the open location phrase is a path passed on the way to a motion goal
+    seen_attr = False  # an attribute (live or dropped) since the sentence began
+    motion = 0  # 0: no motion verb in this sentence; 1: a motion verb, goal not reached; 2: goal reached
     prev_content: _Item | None = None
     for i, it in enumerate(items):
-        k = it.kind
+        k, text = it.kind, it.text
         if k in ("boundary", "comma", "rel"):
             scope = None
+            if k == "boundary":
+                seen_attr, motion = False, 0
+        elif motion == 1 and text in D.GOAL_WORDS:
+            motion = 2
+            if scope == "loc" and path:
+                scope = None  # "walk past the bed to the chair": the goal is the target
+        elif motion == 0 and k in ("word", "filler") and text in D.MOTION_VERBS:
+            motion = 1
+        elif motion == 1 and text in D.MOTION_PARTICLES and _ends_particle(items, i):
+            it.kind = "filler"  # "walk over to the chair": the verb's particle, not a location
+        elif motion == 1 and scope is None and (k == "loc" or text in D.PATH_PREPS):
+            it.kind, scope, path, leading = "loc", "loc", True, False  # a path on the way to the goal
+        elif scope == "loc" and (text in D.COPULAS or (leading and text in D.LEADING_LOC_ENDS)):
+            scope = None  # "in the corner there is a chair", "the chair next to the bed is wooden"
         elif k == "loc":
             if it.text in D.PROPERTY_PREPS and _introduces_property(items, i):
                 it.kind = "filler"  # "in leather", "in a matte finish"
             else:
+                if scope != "loc":
+                    leading, path = not seen_attr, False
                 scope = "loc"
         elif k == "with" or (k == "neg" and it.entry is not None and it.entry.opens_with):
             if scope != "loc":
@@ -269,6 +335,7 @@ def _apply_scopes(items: list[_Item]) -> None:
             else:
                 it.kind = "filler"
         elif k == "attr":
+            seen_attr = True
             if scope == "loc":
                 it.dropped = True
             elif scope in ("with", "for") and it.entry is not None and it.entry.noun:
@@ -276,8 +343,17 @@ def _apply_scopes(items: list[_Item]) -> None:
                     it.attrs = ("mat_mirror",)  # "a wardrobe with a mirror" names a mirror part
                 else:
                     it.dropped = True
+        it.scope = scope
         if it.kind != "filler":
             prev_content = it
+
+
+def _ends_particle(items: list[_Item], i: int) -> bool:
+    """True when the particle at ``i`` (after other particles) meets a goal word, "and", "there" or the end."""
+    j = i + 1
+    while j < len(items) and items[j].text in D.MOTION_PARTICLES:
+        j += 1
+    return j >= len(items) or items[j].text in D.GOAL_WORDS or items[j].text in D.PARTICLE_ENDS
 
 
 def _introduces_property(items: list[_Item], i: int) -> bool:
@@ -405,6 +481,112 @@ def _apply_markers(items: list[_Item]) -> None:
                 items[t].weight = min(items[t].weight, it.weight)
 
 
+def _sentences(items: list[_Item], ends: list[int]) -> list[range]:
+    """Index ranges of the sentences (``ends``: the indices of ``.``, ``!``, ``?``) that hold more than punctuation
+    and fillers."""
+    if not ends or ends == [len(items) - 1]:
+        return [range(ends[0] if ends else len(items))]  # one sentence (the usual query): no filtering needed
+    spans: list[range] = []
+    start = 0
+    for i in ends:
+        spans.append(range(start, i))
+        start = i + 1
+    spans.append(range(start, len(items)))
+    return [r for r in spans if any(items[j].kind not in ("boundary", "comma", "filler", "null") for j in r)]
+
+
+def _mark_oov(items: list[_Item]) -> None:
+    """Mark out-of-vocabulary object nouns that head the target's noun phrase: outside location, "with" and
+    "for" phrases, and at the end of their noun phrase ("a ceramic vase", not "a tv cabinet" or "a tv stand")."""
+    n = len(items)
+    for i, it in enumerate(items):
+        if it.kind != "word" or it.entry is None or it.entry.kind != "oov" or it.scope is not None:
+            continue
+        nxt = items[i + 1] if i + 1 < n else None
+        it.oov = nxt is None or not (nxt.kind == "word" or (nxt.kind == "attr" and nxt.is_category and not _is_func(nxt)))
+
+
+def _resolve_functions(items: list[_Item], sentences: list[range]) -> None:
+    """A function phrase ("to sit on") is the category of an unnamed object ("something wooden to sit on"); when
+    its sentence names the object (a category or an out-of-vocabulary noun: "a rug to sit on"), it is dropped."""
+    for r in sentences:
+        funcs = [j for j in r if items[j].is_attr and _is_func(items[j])]
+        if funcs and any(
+            items[j].oov or (items[j].is_attr and items[j].is_category and j not in funcs) for j in r
+        ):
+            for j in funcs:
+                items[j].dropped = True
+
+
+def _is_func(it: _Item) -> bool:
+    return it.entry is not None and it.entry.func
+
+
+def _related(a: str, b: str) -> bool:
+    """Two categories that can name one object: equal, fine and its super, or two fines of one super."""
+    sa, sb = _super_of(a), _super_of(b)
+    return a == b or sa == b or sb == a or (sa is not None and sa == sb)
+
+
+def _apply_sentences(items: list[_Item], sentences: list[range]) -> None:
+    """Multi-sentence descriptions: the first sentence that names an object (a category or an out-of-vocabulary
+    noun) names the target; each later sentence is about the target or about an anchor, by its subject (its first
+    object mention outside a location phrase):
+
+    * a reference ("it", "its", "this", "this table", "they") or a definite mention of a related category ("the
+      chair" when the target is a chair): about the target; its properties and exclusions are kept, its
+      categories are dropped (the target's category is already stated: "this desk ... this table" is one object);
+    * any other object ("a chair is in front of it", "the bed is large", "another chair"): an anchor; all of that
+      sentence's attributes are dropped and its out-of-vocabulary words are not reported;
+    * no subject at all (a fragment: "Preferably wooden."): about the target, kept.
+    """
+    if len(sentences) < 2:
+        return
+    target_idx = next(
+        (k for k, r in enumerate(sentences) if any(items[j].oov or (items[j].is_attr and items[j].is_category) for j in r)),
+        None,
+    )
+    if target_idx is None:
+        return
+    tr = sentences[target_idx]
+    target_cats = [items[j].attrs[0] for j in tr if items[j].is_attr and items[j].is_category]
+    target_nouns = {items[j].text for j in tr if items[j].oov}
+    for r in sentences[target_idx + 1 :]:
+        head: str | None = None
+        for j in r:
+            x = items[j]
+            if x.scope is not None:
+                continue  # "next to it", "with a chair": not the subject
+            if x.text in D.REFERENCES and x.kind in ("filler", "word"):
+                head = "target"
+            elif x.oov or (x.is_attr and x.is_category):
+                definite = not any(items[m].text in D.INDEFINITES for m in _determiners(items, j))
+                same = (x.oov and x.text in target_nouns) or (
+                    x.is_attr and any(_related(x.attrs[0], c) for c in target_cats)
+                )
+                head = "target" if definite and same else "anchor"
+            else:
+                continue
+            break
+        for j in r:
+            x = items[j]
+            if head == "anchor":
+                x.scope, x.oov = "anchor", False
+                if x.is_attr:
+                    x.dropped = True
+            elif x.is_attr and x.is_category:
+                x.dropped = True
+
+
+def _determiners(items: list[_Item], j: int) -> range:
+    """Indices of the words before the noun at ``j`` back to the start of its noun phrase (properties, fillers,
+    plain words; at most 4)."""
+    k = j
+    while k > 0 and j - k < 4 and (items[k - 1].kind in ("filler", "word") or items[k - 1].is_property):
+        k -= 1
+    return range(k, j)
+
+
 def _or_groups(items: list[_Item], live: list[int]) -> list[list[int]]:
     """Chains of positive mentions joined by "or" (only commas, "or", "either" and articles between)."""
     groups: list[list[int]] = []
@@ -431,7 +613,7 @@ def _super_of(attr: str) -> str | None:
     return attr if FAMILY_OF[attr] == "super_category" else None
 
 
-def _assemble(items: list[_Item], oov: list[str]) -> Decomposition:
+def _assemble(items: list[_Item], oov: list[str], oov_nouns: list[str]) -> Decomposition:
     live = [i for i, it in enumerate(items) if it.is_attr]
     notes: list[str] = []
     # "X or Y": a common super category, else each alternative weakly preferred
@@ -479,34 +661,64 @@ def _assemble(items: list[_Item], oov: list[str]) -> Decomposition:
         if a in weights:
             del exclusions[a]
             notes.append(f"{a} is both asked for and excluded; kept as asked for")
-    if oov:
-        notes.append(f"not in the vocabulary: {', '.join(dict.fromkeys(oov))}")
+    unknown = list(dict.fromkeys(oov))
+    listed = unknown
+    if weights and oov_nouns and not any(FAMILY_OF[a] in _CATEGORY_FAMILIES for a in weights):
+        # "a ceramic vase": the object asked for has no category, so every ceramic thing would rank; say so first
+        nouns = list(dict.fromkeys(oov_nouns))
+        notes.insert(0, f"{NOTE_TARGET_UNKNOWN} ({', '.join(nouns)}): ranked by its other attributes only "
+                        f"({', '.join(weights)})")
+        listed = [u for u in unknown if u not in nouns]
+    if listed:
+        notes.append(f"not in the vocabulary: {', '.join(listed)}")
     if not weights:
         notes.insert(0, NOTE_ONLY_EXCLUSIONS if exclusions else NOTE_NOTHING_RECOGNISED)
-    return Decomposition(weights=weights, exclusions=exclusions, note="; ".join(notes), backend="lexicon")
+    return Decomposition(
+        weights=weights, exclusions=exclusions, unknown=unknown, note="; ".join(notes), backend="lexicon"
+    )
+
+
+def _analyse(text: str) -> list[_Item]:
+    """The matched items of ``text`` after every rule (the steps of the module docstring, in order)."""
+    items, ends, flags = _match(tokenize(text))
+    _resolve_nouns(items)
+    _apply_scopes(items)
+    _apply_markers(items)
+    if flags & _HAS_OOV:
+        _mark_oov(items)
+    sentences = _sentences(items, ends)
+    if flags & _HAS_FUNC:
+        _resolve_functions(items, sentences)
+    _apply_sentences(items, sentences)
+    return items
 
 
 def lexicon_decompose(text: str) -> Decomposition:
     """Decompose one query with the embedded lexicon (see the module docstring for the rules)."""
-    tokens = tokenize(text)
-    items = _match(tokens)
-    _resolve_nouns(items)
-    _apply_scopes(items)
-    _apply_markers(items)
-    oov = [it.text for it in items if it.kind == "word" and it.text in D.OOV_MATERIAL_WORDS]
-    return _assemble(items, oov)
+    items = _analyse(text)
+    # words outside the vocabulary, in order: materials said of the target (not of a location or an anchor) and
+    # object nouns heading the target
+    oov: list[str] = []
+    nouns: list[str] = []
+    for it in items:
+        if it.kind == "word":
+            if it.oov:
+                oov.append(it.text)
+                nouns.append(it.text)
+            elif it.text in D.OOV_MATERIAL_WORDS and it.scope not in ("loc", "anchor"):
+                oov.append(it.text)
+    return _assemble(items, oov, nouns)
 
 
 def explain(text: str) -> list[tuple[str, str, str]]:
     """Debugging aid: ``(phrase, kind, effect)`` for every matched phrase of ``text``."""
-    items = _match(tokenize(text))
-    _resolve_nouns(items)
-    _apply_scopes(items)
-    _apply_markers(items)
+    items = _analyse(text)
     out = []
     for it in items:
         if it.kind == "attr":
             eff = ("dropped" if it.dropped else ("excluded" if it.negated else f"w={it.weight:g}")) + f" {'+'.join(it.attrs)}"
+        elif it.oov:
+            eff = "not in the vocabulary"
         else:
             eff = ", ".join(items[t].text for t in it.targets) if it.targets else ""
         out.append((it.text, it.kind, eff))

@@ -318,7 +318,10 @@ PROPERTY_PREPS: Final[frozenset[str]] = frozenset({"in"})
 #: "with"-like words: concrete nouns after them are parts or companions, not the target.
 WITH_WORDS: Final[tuple[str, ...]] = ("with", "featuring", "having", "has", "have", "that has", "which has", "including")
 #: "for"-like words (after an attribute): what follows is a purpose ("a shelf for plants").
-FOR_WORDS: Final[tuple[str, ...]] = ("for", "to hold", "to store", "to display", "used for", "meant for", "designed for")
+FOR_WORDS: Final[tuple[str, ...]] = (
+    "for", "to hold", "to store", "to display", "used for", "meant for", "designed for", "to put", "to place",
+    "to set", "to keep", "to rest",
+)
 
 #: clause boundaries (end every scope, stop every marker).
 BOUNDARIES: Final[tuple[str, ...]] = (
@@ -383,3 +386,97 @@ OOV_MATERIAL_WORDS: Final[frozenset[str]] = frozenset({
     "cardboard", "quartz", "slate", "rubber", "vinyl", "jute", "sisal", "cane", "mesh", "foam", "silk", "satin",
     "velcro", "lucite", "perspex", "plexiglass", "terrazzo", "onyx", "travertine", "laminate", "melamine",
 })
+
+# ---------------------------------------------------------------------------------------------------------------
+# motion, leading locatives, function phrases, out-of-vocabulary nouns (see docs/queries.md, "Sentence rules")
+# ---------------------------------------------------------------------------------------------------------------
+#: verbs of motion (all forms): after one, "over/up/back/across ... to X" names the goal X, the target.
+MOTION_VERBS: Final[frozenset[str]] = frozenset({
+    "go", "goes", "going", "went", "gone", "come", "comes", "coming", "came", "walk", "walks", "walking", "walked",
+    "head", "heads", "heading", "headed", "move", "moves", "moving", "moved", "get", "gets", "getting", "got",
+    "run", "runs", "running", "ran", "step", "steps", "stepping", "stepped", "wander", "wanders", "wandering",
+    "wandered", "stroll", "strolls", "strolling", "strolled", "drive", "drives", "driving", "drove", "roll",
+    "rolls", "rolling", "rolled", "navigate", "navigates", "navigating", "navigated", "proceed", "proceeds",
+    "proceeding", "proceeded", "travel", "travels", "travelling", "traveling", "travelled", "traveled", "turn",
+    "turns", "turning", "turned", "hurry", "hurries", "hurrying", "hurried", "return", "returns", "returning",
+    "returned", "way",  # "make your way over to"
+})
+#: particles of a motion verb: "walk *over* to", "head *back* to", "come *on over* to", "go *across* to".
+MOTION_PARTICLES: Final[frozenset[str]] = frozenset({
+    "over", "up", "down", "back", "across", "around", "round", "along", "on", "by", "in", "off", "right", "straight",
+    "then", "just", "now", "please",
+})
+#: words that end a motion phrase at its goal ("to", "towards").
+GOAL_WORDS: Final[frozenset[str]] = frozenset({"to", "towards", "toward", "until", "till"})
+#: path prepositions: after a motion verb they name what is passed on the way ("walk past the bed to the chair").
+PATH_PREPS: Final[frozenset[str]] = frozenset({
+    "past", "through", "via", "beyond", "across", "around", "round", "along", "over", "by", "under", "between",
+})
+#: after a particle, these also end the motion phrase ("come over and find the lamp", "walk over there").
+PARTICLE_ENDS: Final[frozenset[str]] = frozenset({"and", "there", "here", ",", ".", ";", "!", "?"})
+
+#: copulas: a location phrase ends at one ("the chair next to the table *is* wooden").
+COPULAS: Final[frozenset[str]] = frozenset({"is", "are", "was", "were"})
+#: words that end a *leading* location phrase, the one that opens its sentence before any attribute
+#: ("in the corner *there* is a chair", "next to the bed *stands* a lamp", "by the window *you* will see ...").
+LEADING_LOC_ENDS: Final[frozenset[str]] = frozenset({
+    "there", "it", "stands", "stand", "sits", "sit", "hangs", "hang", "lies", "lie", "rests", "rest", "you", "we",
+    "i", "find", "locate", "see", "look", "spot", "get", "show", "search", "grab", "fetch", "bring",
+})
+#: words that refer back to the target in a later sentence ("*it* is wooden", "*this* table is small").
+REFERENCES: Final[frozenset[str]] = frozenset({"it", "its", "itself", "this", "these", "they", "them", "their"})
+#: words that make a category a new object, not a reference to the target ("*a* chair is in front of it").
+INDEFINITES: Final[frozenset[str]] = frozenset({"a", "an", "another", "other", "some", "one", "two", "three", "several"})
+
+#: function phrases: what an object is for. They give its category only when the query names no category of its
+#: own ("something wooden to sit on" -> seating; "a rug to sit on" stays a carpet).
+_THINGS: Final[tuple[str, ...]] = (
+    "things", "stuff", "items", "objects", "something", "my things", "my stuff", "books", "my books",
+)
+FUNCTION_PHRASES: Final[dict[str, tuple[str, ...]]] = {
+    "super_seating_furniture": (
+        "to sit on", "to sit in", "to sit upon", "to sit", "to sit down", "to sit down on", "to sit down in",
+        "to perch on", "to take a seat", "to take a seat on", "to seat",
+    ),
+    "super_sleeping_furniture": (
+        "to sleep on", "to sleep in", "to sleep upon", "to sleep", "to lie on", "to lie in", "to lie upon",
+        "to lie down", "to lie down on", "to lie down in", "to lay on", "to lay down on", "to lay down",
+        "to nap on", "to nap in", "to take a nap on",
+    ),
+    "super_support_furniture": (
+        *(f"to {v} {t} {p}" for v in ("put", "place", "set", "rest", "lay") for t in _THINGS for p in ("on", "down on", "upon")),
+        "to work at", "to write at", "to eat at", "to write on", "to work on",
+    ),
+    "super_storage_furniture": (
+        *(
+            f"to {v} {t}{p}" for v in ("store", "keep", "put", "stash", "stow", "hold")
+            for t in _THINGS for p in (" in", " away in", " away", "")
+            if p or v != "put"  # "to put things" alone says nothing about storage
+        ),
+        "to store my clothes in", "to keep my clothes in", "to hang clothes in",
+    ),
+    "super_lighting": ("to read by", "to see by", "to light the room", "to light up the room", "to light the space"),
+    "super_mirror": ("to see myself in", "to look at myself in", "to check my reflection in", "to check myself in"),
+    "super_curtain": ("to cover the window", "to cover the windows", "to block the light", "to block out the light",
+                      "to block out light", "to keep the light out"),
+    "super_floor_covering": ("to cover the floor", "to walk on barefoot"),
+    "super_bathroom_fixtures": ("to wash my hands in", "to wash my hands", "to wash hands in", "to bathe in",
+                                "to take a bath in", "to shower in", "to wash up in"),
+}
+
+#: object nouns outside the vocabulary: as the head of the target they are named in ``unknown`` and the note
+#: (never weighted), so that "a ceramic vase" says that only "ceramic" can be ranked. ``"x|xs"`` gives the plural.
+OOV_NOUNS: Final[tuple[str, ...]] = (
+    "vase", "refrigerator", "fridge", "freezer", "tv", "television", "telly", "monitor", "computer", "laptop",
+    "keyboard", "printer", "phone", "telephone", "clock", "alarm clock", "book", "pillow", "cushion", "blanket",
+    "duvet", "quilt", "towel", "basket", "laundry basket", "hamper", "box|boxes", "bin", "trash can", "garbage can",
+    "wastebasket", "waste basket", "bucket", "bottle", "cup", "mug", "bowl", "plate", "jar", "candle",
+    "candlestick", "candle holder", "microwave", "oven", "stove", "cooker", "dishwasher", "washing machine",
+    "washer", "dryer", "tumble dryer", "radiator", "heater", "fan", "ceiling fan", "air conditioner", "speaker",
+    "radio", "stereo", "piano", "guitar", "toy", "doll", "teddy bear", "backpack", "bag", "suitcase", "umbrella",
+    "shoe", "coat", "hat", "hanger", "coat rack", "coat hanger", "rack", "fireplace", "bicycle", "bike",
+    "treadmill", "ladder", "kettle", "toaster", "blender", "coffee maker", "coffee machine", "projector",
+    "camera", "globe", "trophy", "aquarium", "fish tank", "cage", "crate", "mattress", "headboard", "nightstand",
+    "night stand", "vanity", "tray", "tablet", "game console", "console", "dustbin", "recycling bin", "cookware",
+    "pan", "saucepan", "frying pan",
+)
