@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -61,7 +60,7 @@ class BenchConfig:
 
     def fit_config(self) -> dict[str, Any]:
         """What methods see as ``TrainingData.config``."""
-        cfg: dict[str, Any] = {"quick": self.quick, "progress": self.progress and sys.stderr.isatty()}
+        cfg: dict[str, Any] = {"quick": self.quick, "progress": self.progress}
         if self.epochs is not None:
             cfg["epochs"] = self.epochs
         return cfg
@@ -235,7 +234,7 @@ def run_bench(
             rows = []
             total = sum(p.n_pairs for p in pairs)
             t1 = time.perf_counter()
-            with _Progress(total, cfg.progress, f"{name} [{split}]") as bar:
+            with _ranking_progress(total, cfg.progress, f"{name} [{split}]") as bar:
                 for pair in pairs:
                     sc = scene(pair.scene_id)
                     drop = set(pair.unknown)
@@ -258,19 +257,11 @@ def run_bench(
     return produced
 
 
-class _Progress:
-    """A tqdm bar as a context manager that is silent off a terminal."""
+def _ranking_progress(total: int, enabled: bool, desc: str) -> Any:
+    """The ranking progress of one method and split (a bar on a terminal, plain lines in a log)."""
+    from frame_retrieval._progress import Progress
 
-    def __init__(self, total: int, enabled: bool, desc: str) -> None:
-        from tqdm.auto import tqdm
-
-        self.bar = tqdm(total=total, desc=desc, disable=not (enabled and sys.stderr.isatty()), leave=False)
-
-    def __enter__(self) -> Any:
-        return self.bar
-
-    def __exit__(self, *exc: object) -> None:
-        self.bar.close()
+    return Progress(total, f"{desc} ranking", "query-scene pair", enabled)
 
 
 def probe_reports_in(results_dir: str | Path) -> dict[str, Path]:

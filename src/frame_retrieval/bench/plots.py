@@ -19,12 +19,9 @@ CLASSES: tuple[str, ...] = ("C1", "C2", "C3", "C4", "C5", "C6")
 
 
 def _pyplot() -> Any:
-    try:
-        import matplotlib
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "The report's plots need matplotlib. Install it with: pip install 'frame-retrieval[bench]'"
-        ) from exc
+    from frame_retrieval._deps import require
+
+    matplotlib = require("matplotlib", "bench", "the report's plots")
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 

@@ -9,7 +9,8 @@
 - :class:`EmbeddingCache` and :func:`cached_encode`: encode only what is not cached yet.
 
 Importing this package imports numpy only; torch, sentence-transformers and transformers are imported when an
-encoder is built, and fail with "Install it with: pip install 'frame-retrieval[encoders]'".
+encoder is built, and fail with :class:`frame_retrieval._deps.MissingDependencyError`, whose message gives the
+pip lines for the ``encoders`` extra (CPU torch first; from a checkout and from a package index).
 """
 
 from __future__ import annotations

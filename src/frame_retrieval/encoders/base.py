@@ -7,11 +7,9 @@ encoder classes (:mod:`.sentence`, :mod:`.siglip`) and fail with an install hint
 from __future__ import annotations
 
 import hashlib
-import importlib
 import logging
 import os
 import re
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
@@ -19,9 +17,12 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from frame_retrieval._deps import install_hint
+from frame_retrieval._deps import require as _require
+
 logger = logging.getLogger(__name__)
 
-INSTALL_HINT = "Install it with: pip install 'frame-retrieval[encoders]'"
+INSTALL_HINT = install_hint("encoders")
 
 #: Files that do not change what a model computes and are left out of its fingerprint.
 _FINGERPRINT_SKIP = {"README.md", ".gitattributes", ".gitignore"}
@@ -58,12 +59,7 @@ def require(module: str) -> ModuleType:
     Raises:
         ImportError: when the module is not installed (the message says how to install it).
     """
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise ImportError(
-            f"The encoders need the Python package '{module}', which is not installed. {INSTALL_HINT}"
-        ) from exc
+    return _require(module, "encoders", "the text and image encoders")
 
 
 def set_offline_env() -> None:
@@ -100,8 +96,10 @@ def check_texts(texts: Sequence[str]) -> list[str]:
 
 
 def progress_enabled(progress: bool) -> bool:
-    """Progress bars only when asked for and stderr is a terminal."""
-    return bool(progress) and sys.stderr.isatty()
+    """Whether to report progress at all (a bar on a terminal, plain lines in a log: ``frame_retrieval._progress``)."""
+    from frame_retrieval._progress import progress_mode
+
+    return progress_mode(bool(progress)) != "off"
 
 
 def folder_fingerprint(path: str | Path, length: int = 8) -> str:

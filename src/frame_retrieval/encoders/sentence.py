@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from frame_retrieval._deps import MissingDependencyError
 from frame_retrieval.encoders.base import (
-    INSTALL_HINT,
     EncoderError,
     check_texts,
     folder_fingerprint,
@@ -96,7 +96,9 @@ def _load_sentence_transformer(path: Path, device: str) -> Any:
         try:
             model = st.SentenceTransformer(str(path), device=device, local_files_only=True)
         except ImportError as exc:
-            raise ImportError(f"Loading '{path}' needs a package that is missing ({exc}). {INSTALL_HINT}") from exc
+            raise MissingDependencyError(
+                getattr(exc, "name", None) or "?", "encoders", f"loading '{path}'", detail=str(exc)
+            ) from exc
         except Exception as exc:
             raise EncoderError(
                 f"Could not load a sentence-transformers model from '{path}': {type(exc).__name__}: {exc}. "
@@ -152,11 +154,9 @@ class SentenceTransformerEncoder:
             return np.zeros((0, self.dim), dtype=np.float32)
         chunk = batch_size * 8
         parts: list[np.ndarray] = []
-        from tqdm.auto import tqdm
+        from frame_retrieval._progress import Progress
 
-        with tqdm(
-            total=len(items), desc=f"encode {self.name}", unit="text", disable=not progress_enabled(progress)
-        ) as bar:
+        with Progress(len(items), f"encode {self.name}", "text", enabled=progress_enabled(progress)) as bar:
             for start in range(0, len(items), chunk):
                 batch = items[start : start + chunk]
                 emb = self._model.encode(

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from frame_retrieval._deps import MissingDependencyError
 from frame_retrieval.encoders.base import (
-    INSTALL_HINT,
     EncoderError,
     check_texts,
     folder_fingerprint,
@@ -73,9 +73,9 @@ def _load(path: Path) -> tuple[Any, Any, Any, str]:
         try:
             tokenizer = transformers.AutoTokenizer.from_pretrained(str(path), local_files_only=True)
         except ImportError as exc:
-            raise ImportError(
-                f"The SigLIP tokenizer in '{path}' needs a missing package ({exc}); SigLIP's sentencepiece tokenizer "
-                f"needs `pip install sentencepiece`. {INSTALL_HINT}"
+            raise MissingDependencyError(
+                getattr(exc, "name", None) or "sentencepiece", "encoders", f"the SigLIP tokenizer in '{path}'",
+                detail=f"{exc}; SigLIP's sentencepiece tokenizer needs `pip install sentencepiece`",
             ) from exc
         except Exception as exc:
             raise EncoderError(
@@ -137,12 +137,12 @@ class SiglipEncoder:
         if not items:
             return np.zeros((0, self.dim), dtype=np.float32)
         torch = require("torch")
-        from tqdm.auto import tqdm
+        from frame_retrieval._progress import progress_iter
 
         out: list[np.ndarray] = []
         siglip_style = self._model_type.startswith("siglip")
-        for start in tqdm(
-            range(0, len(items), batch_size), desc=f"{self.name} text", disable=not progress_enabled(progress)
+        for start in progress_iter(
+            range(0, len(items), batch_size), f"encode {self.name} text", "batch", enabled=progress_enabled(progress)
         ):
             batch = items[start : start + batch_size]
             enc = self._tokenizer(
@@ -180,11 +180,12 @@ class SiglipEncoder:
         if not prepared:
             return np.zeros((0, self.dim), dtype=np.float32)
         torch = require("torch")
-        from tqdm.auto import tqdm
+        from frame_retrieval._progress import progress_iter
 
         out: list[np.ndarray] = []
-        for start in tqdm(
-            range(0, len(prepared), batch_size), desc=f"{self.name} images", disable=not progress_enabled(progress)
+        for start in progress_iter(
+            range(0, len(prepared), batch_size), f"encode {self.name} images", "batch",
+            enabled=progress_enabled(progress),
         ):
             inputs = self._image_processor(images=prepared[start : start + batch_size], return_tensors="pt")
             with torch.inference_mode():

@@ -25,7 +25,6 @@ Missing keys never stop an import; they are counted in the report (``missing``, 
 from __future__ import annotations
 
 import logging
-import sys
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -347,7 +346,7 @@ def import_conceptgraphs(
     scene, report = read_conceptgraphs(pkl, scene_id, caps, up_axis=up_axis, limits=limits)
     meta = {"source": SOURCE_NAME, "synthetic": False}
     return write_memory([scene], out, report, meta, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress and sys.stderr.isatty())
+                        progress=progress)
 
 
 __all__ = [

@@ -23,7 +23,6 @@ import logging
 import os
 import re
 import shutil
-import sys
 import tempfile
 from collections import Counter
 from collections.abc import Mapping, Sequence
@@ -339,9 +338,9 @@ def import_hssd_mini(
                   "part_captions": part_captions},
         )
         counts = LabelCounts()
-        from tqdm.auto import tqdm
+        from frame_retrieval._progress import progress_iter
 
-        for path in tqdm(files, desc="houses", unit="house", disable=not (progress and sys.stderr.isatty())):
+        for path in progress_iter(files, "import hssd-mini: houses", "house", enabled=progress):
             scene, skipped, how = read_scene_file(path, captions, part_captions)
             texts = [o.caption for o in scene.objects]
             emb = encoder.encode(texts, progress=progress) if texts else np.zeros((0, encoder.dim), np.float32)

@@ -29,7 +29,6 @@ import math
 import os
 import re
 import shutil
-import sys
 import tempfile
 from collections import Counter
 from collections.abc import Mapping, Sequence
@@ -824,7 +823,7 @@ def import_scene_graphs(
     report = ImportReport(source=SOURCE_NAME, explicit_labels=n_explicit)
     meta = {"source": SOURCE_NAME, "synthetic": False, "file": Path(path).name}
     return write_memory(scenes, out, report, meta, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress and sys.stderr.isatty())
+                        progress=progress)
 
 
 __all__ = [

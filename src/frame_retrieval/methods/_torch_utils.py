@@ -13,27 +13,23 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from frame_retrieval._deps import install_hint, require
 from frame_retrieval.methods._baselines import TrainingUnits, sample_epoch
 
 logger = logging.getLogger(__name__)
 
-INSTALL_HINT = "The learned baselines need PyTorch. Install it with: pip install 'frame-retrieval[train]'"
+INSTALL_HINT = install_hint("train")
 
 
 def require_torch() -> Any:
-    """Import torch or fail with the install hint."""
-    try:
-        import torch
-    except ImportError as exc:
-        raise ImportError(INSTALL_HINT) from exc
-    return torch
+    """Import torch or fail with :class:`frame_retrieval._deps.MissingDependencyError` (the install hint)."""
+    return require("torch", "train", "the learned baselines")
 
 
 @dataclass(frozen=True)
@@ -129,13 +125,13 @@ def train_loop(
         data: the training units and their feature matrices.
         cfg: the schedule.
         desc: progress-bar label.
-        progress: show a progress bar (only when stderr is a terminal).
+        progress: report progress (a bar on a terminal, plain lines in a log).
 
     Returns:
         The mean training loss of each epoch, ``[epochs]``.
     """
     torch = require_torch()
-    from tqdm.auto import tqdm
+    from frame_retrieval._progress import Progress
 
     F = torch.nn.functional
     Q = torch.from_numpy(np.ascontiguousarray(data.Q, dtype=np.float32))
@@ -144,9 +140,9 @@ def train_loop(
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
     rng = np.random.default_rng([cfg.seed, 0xB5E])
     losses: list[float] = []
-    bar = tqdm(range(cfg.epochs), desc=desc, unit="epoch", leave=False, disable=not (progress and sys.stderr.isatty()))
+    bar = Progress(cfg.epochs, desc, "epoch", enabled=progress)
     model.train()
-    for _ in bar:
+    for _ in range(cfg.epochs):
         qi, oi, y = sample_epoch(data.units, rng)
         order = rng.permutation(len(y))
         qi_t = torch.from_numpy(qi[order])
@@ -165,6 +161,8 @@ def train_loop(
         sched.step()
         losses.append(total / max(n, 1))
         bar.set_postfix(loss=f"{losses[-1]:.4f}")
+        bar.update(1)
+    bar.close()
     model.eval()
     logger.info("%s: %d epochs, final loss %.4f", desc, cfg.epochs, losses[-1] if losses else float("nan"))
     return losses

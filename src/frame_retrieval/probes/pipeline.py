@@ -47,16 +47,12 @@ def collect_inputs(
     Returns:
         (X ``[n, d]`` float32, Y ``[n, 47]`` int8, encoder ids).
     """
-    import sys
-
-    from tqdm.auto import tqdm
+    from frame_retrieval._progress import progress_iter
 
     xs: list[np.ndarray] = []
     ys: list[np.ndarray] = []
     encoders: dict[str, str] = {}
-    for sid in tqdm(
-        list(scene_ids), desc="loading scenes", disable=not (progress and sys.stderr.isatty()), leave=False
-    ):
+    for sid in progress_iter(list(scene_ids), "probe training: loading scenes", "scene", enabled=progress):
         scene = store.load(sid)
         X = build_inputs(scene, kind)
         Y = scene.label_matrix()
@@ -157,10 +153,7 @@ def cache_memory(
 
     Returns ``{"scenes": n, "objects": n, "computed": scenes whose cache was not already valid}``.
     """
-    import sys
-
-    from tqdm.auto import tqdm
-
+    from frame_retrieval._progress import progress_iter
     from frame_retrieval.memory.store import MemoryStore
     from frame_retrieval.probes.cache import cache_status, ensure_cache
 
@@ -168,7 +161,7 @@ def cache_memory(
     store = MemoryStore(memory)
     ids = list(scene_ids) if scene_ids is not None else store.scene_ids()
     n_obj = n_comp = 0
-    for sid in tqdm(ids, desc="caching scores", disable=not (progress and sys.stderr.isatty())):
+    for sid in progress_iter(ids, "caching scores", "scene", enabled=progress, leave=True):
         scene = store.load(sid)
         if cache_status(scene, probes) != "valid":
             ensure_cache(scene, probes)

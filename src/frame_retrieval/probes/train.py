@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import sys
 import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -39,15 +38,10 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-_INSTALL_HINT = "Probe training needs PyTorch. Install it with: pip install 'frame-retrieval[train]'"
-
-
 def _torch() -> Any:
-    try:
-        import torch
-    except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError(_INSTALL_HINT) from e
-    return torch
+    from frame_retrieval._deps import require
+
+    return require("torch", "train", "probe training")
 
 
 def attribute_seed(seed: int, attribute: str) -> int:
@@ -133,9 +127,9 @@ def _torch_dtype(dtype: str) -> Any:
 
 
 def _progress(total: int, enabled: bool, desc: str) -> Any:
-    from tqdm.auto import tqdm
+    from frame_retrieval._progress import Progress
 
-    return tqdm(total=total, desc=desc, disable=not (enabled and sys.stderr.isatty()), leave=False)
+    return Progress(total, desc, "epoch", enabled)
 
 
 def train_probes(
@@ -155,7 +149,7 @@ def train_probes(
         X: ``[n, d]`` float32 training inputs (one row per training object).
         Y: ``[n, 47]`` int8 labels in vocabulary order: 1 positive, 0 negative, -1 unknown (masked out of the loss).
         config: hyper-parameters (default: the paper's).
-        progress: show a progress bar over epochs (only on a terminal).
+        progress: report progress over epochs (a bar on a terminal, plain lines in a log).
         input_kind: the input kind recorded in the manifest (``"vis"``, ``"vt"``, ``"t"``).
         encoders: encoder ids of the inputs, recorded in the manifest.
         extra: provenance recorded in the manifest.
@@ -205,7 +199,7 @@ def train_probes(
     bs = cfg.batch_size
 
     t0 = time.perf_counter()
-    bar = _progress(cfg.epochs, progress, f"probes ({n_a} attributes)")
+    bar = _progress(cfg.epochs, progress, f"probe training ({n_a} attributes)")
     last = float("nan")
     for _epoch in range(cfg.epochs):
         perm = torch.randperm(n, generator=g_data)

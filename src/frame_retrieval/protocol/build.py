@@ -26,7 +26,6 @@ import json
 import logging
 import math
 import random
-import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -413,16 +412,14 @@ def build_protocol(memory_root: str | Path, out: str | Path, seed: int = 0, **kw
             f"Memory root {str(root)!r} does not exist. Build a world first: frame world build --size small --out DIR"
         )
     store = _open_store(root)
-    from tqdm import tqdm
+    from frame_retrieval._progress import progress_iter
 
     ids = list(store.scene_ids())
     if not ids:
         raise ProtocolError(f"Memory root {str(root)!r} holds no scenes.")
     infos = (
         SceneInfo.from_scene(sc)
-        for sc in tqdm(
-            store.iter_scenes(), total=len(ids), desc="protocol", unit="scene", disable=not sys.stderr.isatty()
-        )
+        for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(ids))
     )
     content_hash = store.content_hash() if hasattr(store, "content_hash") else None
     meta = dict(getattr(store, "meta", {}) or {})

@@ -34,7 +34,6 @@ import hashlib
 import json
 import logging
 import random
-import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -422,12 +421,11 @@ def build_kfold_protocol(
     store = MemoryStore.open(root)
     if not store.scene_ids():
         raise ProtocolError(f"Memory root {root} holds no scenes.")
-    from tqdm import tqdm
+    from frame_retrieval._progress import progress_iter
 
     infos = [
         SceneInfo.from_scene(sc)
-        for sc in tqdm(store.iter_scenes(), total=len(store), desc="protocol", unit="scene",
-                       disable=not sys.stderr.isatty())
+        for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(store))
     ]
     kp = build_kfold_protocol_from_scenes(
         infos, folds, seed, memory_root=root, memory_hash=store.content_hash(), memory_meta=store.meta, **kwargs

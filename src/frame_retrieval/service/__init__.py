@@ -15,11 +15,11 @@ fail with the install hint when they are missing.
 
 from __future__ import annotations
 
-import importlib
 import os
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
+from frame_retrieval._deps import install_hint, require
 from frame_retrieval.service.core import (
     BackendUnavailableError,
     FrameService,
@@ -32,16 +32,14 @@ from frame_retrieval.service.server import DEFAULT_HOST, DEFAULT_PORT, exposure_
 if TYPE_CHECKING:
     from fastapi import FastAPI
 
-INSTALL_HINT = "Install it with: pip install 'frame-retrieval[service]'"
+INSTALL_HINT = install_hint("service")
 
 
 def require_service_dependencies() -> None:
-    """Raise ImportError with the install hint when fastapi, pydantic or uvicorn is missing."""
+    """Raise :class:`frame_retrieval._deps.MissingDependencyError` (an ImportError with the install hint) when
+    fastapi, pydantic or uvicorn is missing."""
     for module in ("fastapi", "pydantic", "uvicorn"):
-        try:
-            importlib.import_module(module)
-        except ImportError as e:
-            raise ImportError(f"The FRAME HTTP service needs {module!r}, which is not installed. {INSTALL_HINT}") from e
+        require(module, "service", "the FRAME HTTP service")
 
 
 def create_app(

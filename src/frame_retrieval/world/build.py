@@ -18,7 +18,6 @@ import json
 import logging
 import os
 import shutil
-import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -123,12 +122,10 @@ def asset_labels(asset: Asset) -> dict[str, bool]:
     return label_asset(_asset_meta(asset))
 
 
-def _bar(iterable: Any, progress: bool, **kw: Any) -> Any:
-    if progress and sys.stderr.isatty():
-        from tqdm import tqdm
+def _bar(iterable: Any, progress: bool, desc: str, unit: str) -> Any:
+    from frame_retrieval._progress import progress_iter
 
-        return tqdm(iterable, **kw)
-    return iterable
+    return progress_iter(iterable, desc, unit, enabled=progress)
 
 
 def _round3(v: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -152,7 +149,7 @@ def build_world(
         size: ``"full"`` (168 houses) or ``"small"`` (24 houses, for tests).
         seed: any integer >= 0.
         out: the world folder; created if missing. A folder that already holds a world is rebuilt in place.
-        progress: tqdm bars on stderr (only when it is a terminal).
+        progress: report progress on stderr (a bar on a terminal, plain lines in a log; see ``frame_retrieval._progress``).
         force: write into a non-empty folder that holds no world.
         encoder: the sentence encoder (a ``TextEncoder``); default the bundled MiniLM.
         cache_dir: the embedding cache; default ``out/cache/embeddings``.
@@ -187,7 +184,7 @@ def build_world(
     picker = AssetPicker(assets)
     houses: list[House] = [
         generate_house(np.random.default_rng([seed, 2, i]), f"house_{i:03d}", picker, STYLES)
-        for i in _bar(range(N_HOUSES[size]), progress, desc="houses", unit="house")
+        for i in _bar(range(N_HOUSES[size]), progress, desc="world build: houses", unit="house")
     ]
     used = sorted({p.asset.asset_id for h in houses for p in h.objects}, key=lambda a: index_of[a])
     logger.info("world: %d houses, %d objects, %d of %d assets used", len(houses), sum(len(h.objects) for h in houses), len(used), len(assets))
@@ -223,7 +220,7 @@ def build_world(
     world_meta = {"world": WORLD_NAME, "seed": seed, "size": size, "version": GENERATOR_VERSION, "synthetic": True}
     store = MemoryStore.create(out_p, {**world_meta, "source": WORLD_NAME, "encoder": enc.name, "text_encoder": enc.name})
     n_objects = 0
-    for i, h in enumerate(_bar(houses, progress, desc="scenes", unit="scene")):
+    for i, h in enumerate(_bar(houses, progress, desc="world build: scenes", unit="scene")):
         rows = np.array([row_of[p.asset.asset_id] for p in h.objects], dtype=np.int64)
         view = np.random.default_rng([seed, 5, i]).standard_normal((len(rows), text_dim)) / np.sqrt(text_dim)
         z = base[rows] + cfg.view_noise * view
