@@ -8,6 +8,7 @@ from typing import Any
 
 import typer
 
+from frame_retrieval.cli._checks import check_out_dir
 from frame_retrieval.cli.common import fail, print_json, progress_enabled
 
 app = typer.Typer(no_args_is_help=False, invoke_without_command=True)
@@ -96,6 +97,7 @@ def bench(
     bad = [s for s in split_list if s not in ("val", "test")]
     if bad or not split_list:
         fail(f"--splits takes 'val', 'test' or 'val,test'; got {splits!r}.")
+    check_out_dir(out)
     try:
         if protocol is not None:
             proto = protocol

@@ -6,9 +6,12 @@ from pathlib import Path
 
 import typer
 
+from frame_retrieval.cli._checks import check_out_dir, limits_from_options, os_error_message
 from frame_retrieval.cli.common import fail, print_json, progress_enabled
 
 app = typer.Typer(no_args_is_help=True)
+
+_LIMIT_HELP = "Limits (defaults and variables: docs/importers.md, 'Input limits')"
 
 
 @app.command("hssd-mini")
@@ -28,11 +31,12 @@ def hssd_mini(
     from frame_retrieval.encoders import EncoderError
     from frame_retrieval.importers.hssd_mini import import_hssd_mini
 
+    check_out_dir(out)
     try:
         summary = import_hssd_mini(scenes, captions, out, text_encoder=text_encoder, force=force,
                                    part_captions=part_captions, progress=progress_enabled())
     except (ValueError, OSError, EncoderError) as exc:
-        fail(str(exc))
+        fail(os_error_message(exc) if isinstance(exc, OSError) and exc.errno else str(exc))
     if as_json:
         print_json(summary.to_dict())
     else:
@@ -50,16 +54,28 @@ def json_scene_graphs(
     force: bool = typer.Option(False, "--force", help="Replace an existing memory root (with --append: same-id scenes)."),
     append: bool = typer.Option(False, "--append", help="Add the scenes to the memory root at --out."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+    max_input_bytes: int | None = typer.Option(
+        None, "--max-input-bytes", help=f"Largest input file in bytes (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}."
+    ),
+    max_json_depth: int | None = typer.Option(
+        None, "--max-json-depth", help="Deepest JSON nesting accepted (else FRAME_MAX_JSON_DEPTH, 64)."
+    ),
+    max_elements: int | None = typer.Option(
+        None, "--max-elements", help="Most objects in one scene (else FRAME_MAX_ELEMENTS, 1e7)."
+    ),
 ) -> None:
     """Import your own scene graphs from plain JSON (validated strictly) and print the summary."""
     from frame_retrieval.encoders import EncoderError
     from frame_retrieval.importers.plain_json import import_scene_graphs
 
+    limits = limits_from_options(max_input_bytes=max_input_bytes, max_json_depth=max_json_depth,
+                                 max_elements=max_elements)
+    check_out_dir(out)
     try:
         report = import_scene_graphs(file, out, text_encoder=text_encoder, force=force, append=append,
-                                     progress=progress_enabled())
+                                     progress=progress_enabled(), limits=limits)
     except (ValueError, OSError, EncoderError) as exc:
-        fail(str(exc))
+        fail(os_error_message(exc) if isinstance(exc, OSError) and exc.errno else str(exc))
     if as_json:
         print_json(report.to_dict())
     else:
@@ -78,6 +94,16 @@ def conceptgraphs(
     force: bool = typer.Option(False, "--force", help="Replace an existing memory root (with --append: the scene)."),
     append: bool = typer.Option(False, "--append", help="Add the scene to the memory root at --out."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+    max_input_bytes: int | None = typer.Option(
+        None, "--max-input-bytes",
+        help=f"Most bytes the pickle may have once decompressed (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}.",
+    ),
+    max_elements: int | None = typer.Option(
+        None, "--max-elements", help="Most items the pickle may build by constructor calls (else FRAME_MAX_ELEMENTS, 1e7)."
+    ),
+    max_array_bytes: int | None = typer.Option(
+        None, "--max-array-bytes", help="Most bytes of arrays/buffers the pickle may allocate (else FRAME_MAX_ARRAY_BYTES, 2e9)."
+    ),
 ) -> None:
     """Import one ConceptGraphs map as a scene memory and print the summary."""
     import pickle
@@ -87,12 +113,15 @@ def conceptgraphs(
 
     if up_axis not in ("z", "y"):
         fail(f"--up-axis must be 'z' or 'y'; got {up_axis!r}.")
+    limits = limits_from_options(max_input_bytes=max_input_bytes, max_elements=max_elements,
+                                 max_array_bytes=max_array_bytes)
+    check_out_dir(out)
     try:
         report = import_conceptgraphs(pkl, scene_id, out, captions_file=captions, text_encoder=text_encoder,
                                       force=force, append=append, up_axis=up_axis,  # type: ignore[arg-type]
-                                      progress=progress_enabled())
+                                      progress=progress_enabled(), limits=limits)
     except (ValueError, OSError, EncoderError, pickle.UnpicklingError) as exc:
-        fail(str(exc))
+        fail(os_error_message(exc) if isinstance(exc, OSError) and exc.errno else str(exc))
     if as_json:
         print_json(report.to_dict())
     else:

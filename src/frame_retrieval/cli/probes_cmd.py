@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from frame_retrieval.cli._checks import check_out_dir
 from frame_retrieval.cli.common import fail, print_json, progress_enabled
 
 app = typer.Typer(no_args_is_help=True)
@@ -28,6 +29,7 @@ def train(
 
     if input_kind not in INPUT_KINDS:
         fail(f"--input must be one of {', '.join(INPUT_KINDS)}; got {input_kind!r}.")
+    check_out_dir(out)
     try:
         cfg = ProbeConfig(epochs=epochs, seed=seed)
         probes, report = train_from_protocol(protocol, input_kind, out, cfg, progress=progress_enabled(), memory=memory)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from frame_retrieval.cli._checks import check_out_dir
 from frame_retrieval.cli.common import fail, print_json
 
 app = typer.Typer(no_args_is_help=True)
@@ -30,6 +31,7 @@ def build(
     root = world if world is not None else memory
     if root is None:
         fail("Missing the scene memories: pass --world DIR (a world built by `frame world build`) or --memory DIR.")
+    check_out_dir(out)
     if folds is not None:
         _build_kfold(root, out, folds, seed, val_scenes)
         return

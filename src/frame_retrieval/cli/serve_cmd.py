@@ -7,6 +7,7 @@ from typing import Any
 
 import typer
 
+from frame_retrieval.cli._checks import check_host, limits_from_options, os_error_message
 from frame_retrieval.cli.common import fail
 
 DEFAULT_HOST = "127.0.0.1"  # same as frame_retrieval.service.server.DEFAULT_HOST (kept here so --help needs no import)
@@ -28,6 +29,12 @@ def serve(
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible base URL (else FRAME_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (else FRAME_LLM_MODEL, default gpt-4o-mini)."),
     llm_timeout: float = typer.Option(60.0, "--llm-timeout", help="Seconds per LLM request attempt."),
+    max_body_bytes: int | None = typer.Option(
+        None, "--max-body-bytes", help="Largest request body in bytes (else FRAME_MAX_BODY_BYTES, 65536); larger: 413."
+    ),
+    max_json_depth: int | None = typer.Option(
+        None, "--max-json-depth", help="Deepest JSON nesting of a request body (else FRAME_MAX_JSON_DEPTH, 64)."
+    ),
 ) -> None:
     """Serve FRAME queries over HTTP (GET /health, /scenes, /vocabulary; POST /query, /decompose; docs at /docs)."""
     try:
@@ -37,6 +44,8 @@ def serve(
         fail(str(e))
     if not 1 <= port <= 65535:
         fail(f"--port must be in 1..65535; got {port}.")
+    check_host(host)
+    limits = limits_from_options(max_body_bytes=max_body_bytes, max_json_depth=max_json_depth)
     if log_level not in LOG_LEVELS:
         fail(f"--log-level must be one of {', '.join(LOG_LEVELS)}; got {log_level!r}.")
     warning = exposure_warning(host)
@@ -47,6 +56,7 @@ def serve(
         app = create_app(memory, probes, backend, llm_config=llm_config, write_caches=write_caches)
     except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
         fail(str(e.args[0]) if e.args else str(e))
+    app.state.input_limits = limits
     health = app.state.service.health()
     shown = f"[{host}]" if ":" in host and not host.startswith("[") else host
     typer.echo(
@@ -55,7 +65,12 @@ def serve(
         f"http://{shown}:{port}  (API docs at /docs)",
         err=True,
     )
-    run_app(app, host=host, port=port, log_level=log_level)
+    try:
+        run_app(app, host=host, port=port, log_level=log_level)
+    except ValueError as e:
+        fail(str(e))
+    except OSError as e:  # e.g. the address is in use or not on this machine
+        fail(f"cannot listen on {shown}:{port}: {os_error_message(e)}. Choose another --port or --host.")
 
 
 def register(app: typer.Typer) -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from frame_retrieval.cli._checks import check_out_dir
 from frame_retrieval.cli.common import fail, print_json, progress_enabled
 
 app = typer.Typer(no_args_is_help=True)
@@ -27,6 +28,7 @@ def build(
         fail(f"Unknown --size {size!r}; allowed: {', '.join(N_HOUSES)}.")
     if seed < 0:
         fail(f"--seed must be >= 0; got {seed}.")
+    check_out_dir(out)
     t0 = time.perf_counter()
     try:
         path = build_world(size, seed, out, progress=progress_enabled(), force=force)  # type: ignore[arg-type]

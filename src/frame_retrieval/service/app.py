@@ -15,19 +15,27 @@ Endpoints (JSON in, JSON out; interactive docs at ``/docs``):
 Errors: 404 ``{"detail": msg, "scene_id", "close"}`` for an unknown scene; 422 ``{"detail": [{"loc", "msg",
 "type"}, ...]}`` naming the bad field (FastAPI's validation shape, also used for values the engine refuses);
 503/502 ``{"detail": msg}`` when the llm backend is not configured / did not answer.
+
+Malformed bodies never reach the endpoints (:class:`BodyGuard`, an ASGI middleware): a body over
+``max_body_bytes`` is 413, one that is not UTF-8, not JSON or nested deeper than ``max_json_depth`` is 400, and a
+string holding a lone UTF-16 surrogate (``"\\ud800"``, which JSON allows but UTF-8 cannot carry) is 422 naming the
+field; each answers ``{"detail": msg}`` (422: the validation shape) saying what to fix. Limits:
+:class:`frame_retrieval.limits.InputLimits` (``FRAME_MAX_BODY_BYTES``, ``FRAME_MAX_JSON_DEPTH``).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import os
-from collections.abc import Mapping
+from collections.abc import Awaitable, Callable, Mapping, MutableMapping
 from typing import Any, Literal
 
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 
+from frame_retrieval.limits import InputLimits, describe_unicode_error, first_lone_surrogate, json_depth
 from frame_retrieval.service.core import FrameService, RequestFieldError, ServiceError, UnknownSceneError
 
 logger = logging.getLogger(__name__)
@@ -140,8 +148,125 @@ def _error_response(exc: ServiceError) -> JSONResponse:
     return JSONResponse(status_code=exc.status, content=body)
 
 
-def build_app(service: FrameService) -> FastAPI:
-    """The FastAPI app serving ``service`` (kept in ``app.state.service``)."""
+Scope = MutableMapping[str, Any]
+Message = MutableMapping[str, Any]
+Receive = Callable[[], Awaitable[Message]]
+Send = Callable[[Message], Awaitable[None]]
+
+
+class BodyGuard:
+    """ASGI middleware: reads a request body within ``max_body_bytes`` and refuses malformed JSON before FastAPI.
+
+    The limits are read from ``app.state.input_limits`` at each request (``frame serve --max-body-bytes`` sets
+    them); the body, once accepted, is replayed to the app unchanged.
+    """
+
+    def __init__(self, app: Any, limits: Callable[[], InputLimits]) -> None:
+        self.app = app
+        self.limits = limits
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope.get("method") not in ("POST", "PUT", "PATCH"):
+            await self.app(scope, receive, send)
+            return
+        limits = self.limits()
+        cap = limits.max_body_bytes
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])}
+        declared = headers.get("content-length", "")
+        if declared.strip().isdigit() and int(declared) > cap:
+            await self._refuse(send, 413, self._too_large(int(declared), cap))
+            return
+        chunks: list[bytes] = []
+        size = 0
+        more = True
+        while more:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunk = message.get("body", b"")
+            size += len(chunk)
+            if size > cap:
+                await self._refuse(send, 413, self._too_large(size, cap, exact=False))
+                return
+            chunks.append(chunk)
+            more = bool(message.get("more_body", False))
+        body = b"".join(chunks)
+        problem = self._problem(body, limits)
+        if problem is not None:
+            await self._refuse(send, *problem)
+            return
+        replayed = False
+
+        async def replay() -> Message:
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+    @staticmethod
+    def _too_large(size: int, cap: int, exact: bool = True) -> str:
+        got = f"{size:,} bytes" if exact else f"more than {cap:,} bytes"
+        return (
+            f"The request body is {got}; the limit is {cap:,} bytes (FRAME_MAX_BODY_BYTES, or frame serve "
+            "--max-body-bytes). Send a smaller body: a query is at most 2000 characters."
+        )
+
+    @staticmethod
+    def _problem(body: bytes, limits: InputLimits) -> tuple[int, Any] | None:
+        """(status, detail) for a body that is not UTF-8 JSON within the depth limit, else None."""
+        if not body.strip():
+            return None  # FastAPI answers 422 "Field required" for a missing body
+        try:
+            text = body.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            return 400, (
+                f"The request body is not UTF-8: {describe_unicode_error(exc)}. Send JSON encoded as UTF-8 "
+                "(Content-Type: application/json)."
+            )
+        depth = json_depth(text)
+        if depth > limits.max_json_depth:
+            return 400, (
+                f"The request body is JSON nested {depth} levels deep; the limit is {limits.max_json_depth} "
+                "(FRAME_MAX_JSON_DEPTH). Send a flat JSON object such as {\"scene_id\": ..., \"query\": ...}."
+            )
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as exc:
+            return 400, (
+                f"The request body is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}. Send a "
+                "JSON object such as {\"scene_id\": \"house_000\", \"query\": \"a wooden table\"}."
+            )
+        except (ValueError, RecursionError) as exc:  # pragma: no cover - the checks above come first
+            return 400, f"The request body cannot be read as JSON ({exc}). Send a flat JSON object."
+        found = first_lone_surrogate(value)
+        if found is not None:
+            path, _ = found
+            return 422, [{
+                "loc": ["body", *path],
+                "msg": "contains a lone UTF-16 surrogate escape (such as \\ud800 without its pair), which is not "
+                       "text; send valid Unicode (a surrogate pair, or the character itself in UTF-8)",
+                "type": "value_error",
+            }]
+        return None
+
+    @staticmethod
+    async def _refuse(send: Send, status: int, detail: Any) -> None:
+        body = json.dumps({"detail": detail}, ensure_ascii=True).encode("ascii")
+        await send({"type": "http.response.start", "status": status,
+                    "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+        await send({"type": "http.response.body", "body": body})
+
+
+def build_app(service: FrameService, limits: InputLimits | None = None) -> FastAPI:
+    """The FastAPI app serving ``service`` (kept in ``app.state.service``).
+
+    Args:
+        service: the engine.
+        limits: request body limits (default :meth:`InputLimits.from_env`); kept in ``app.state.input_limits``.
+    """
     from frame_retrieval import __version__
 
     app = FastAPI(
@@ -153,6 +278,8 @@ def build_app(service: FrameService) -> FastAPI:
         ),
     )
     app.state.service = service
+    app.state.input_limits = limits or InputLimits.from_env()
+    app.add_middleware(BodyGuard, limits=lambda: app.state.input_limits)
 
     @app.exception_handler(ServiceError)
     async def _service_error(request: Request, exc: ServiceError) -> JSONResponse:
@@ -203,10 +330,12 @@ def create_app(
     *,
     llm_config: Mapping[str, Any] | None = None,
     write_caches: bool = False,
+    limits: InputLimits | None = None,
 ) -> FastAPI:
     """Load the memory and probes once (score caches ensured in RAM) and return the FastAPI app.
 
-    See :class:`frame_retrieval.service.core.FrameService` for the arguments and errors.
+    See :class:`frame_retrieval.service.core.FrameService` for the arguments and errors; ``limits`` bound request
+    bodies (default :meth:`InputLimits.from_env`).
     """
     service = FrameService(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches)
-    return build_app(service)
+    return build_app(service, limits)
