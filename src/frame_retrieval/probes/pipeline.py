@@ -160,12 +160,14 @@ def cache_memory(
     probes = ProbeSet.load(probes_dir)
     store = MemoryStore(memory)
     ids = list(scene_ids) if scene_ids is not None else store.scene_ids()
-    n_obj = n_comp = 0
+    n_obj = 0
+    to_save = []  # every scene is read and scored before any is written: a bad scene leaves the memory untouched
     for sid in progress_iter(ids, "caching scores", "scene", enabled=progress, leave=True):
         scene = store.load(sid)
         if cache_status(scene, probes) != "valid":
             ensure_cache(scene, probes)
-            store.save(scene)
-            n_comp += 1
+            to_save.append(scene)
         n_obj += scene.n_objects
-    return {"scenes": len(ids), "objects": n_obj, "computed": n_comp}
+    if to_save:
+        store.save_many(to_save)
+    return {"scenes": len(ids), "objects": n_obj, "computed": len(to_save)}
