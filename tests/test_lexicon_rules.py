@@ -90,6 +90,13 @@ def test_location_phrase_ends_at_a_copula() -> None:
     _check("the lamp on the table is tall", {"super_lighting": 1.0, "size_tall": 1.0}, {})
 
 
+def test_compared_object_is_an_anchor() -> None:
+    _check("a lamp taller than the bookcase", {"super_lighting": 1.0, "size_tall": 1.0}, {})
+    _check("a table no bigger than the bed", {"cat_table": 1.0}, {"size_large": 1.0})
+    # "rather than" stays a negation (its longer phrase wins over "than")
+    _check("a chair, wooden rather than metal", {"cat_chair": 1.0, "mat_wood": 1.0}, {"mat_metal": 1.0})
+
+
 def test_leading_locative_negative_cases() -> None:
     # a location alone names no target; its objects are never targets, nor reported as unknown
     _check("on the table", {}, {})

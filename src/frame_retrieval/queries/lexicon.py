@@ -14,16 +14,31 @@ Pipeline for one query (all pure Python; a typical query takes a few tens of mic
 4. **Scopes**: after a spatial preposition every attribute is a location and is dropped ("the lamp on the table",
    "in the kitchen"), except "in" + property ("a sofa in leather"); after "with"/"for"/"without", concrete nouns
    are parts or purposes and are dropped ("a shelf for plants"), while properties stay ("with a metal frame").
+   Where a location phrase ends (:func:`_apply_scopes`): after a motion verb, a particle before the goal is not a
+   location ("walk *over* to the chair") and a path passed on the way ends at the goal ("walk past the bed *to*
+   the chair"); a location phrase that opens its sentence ends at "there", "it", a copula or a verb ("in the
+   corner *there* is a chair"); any location phrase ends at a copula ("the chair next to the table *is* wooden").
+   "than" opens one too ("taller than the table": the table is an anchor).
 5. **Markers**: a hedge lowers the weight of what it governs (the next property, with coordinated properties;
    or, placed after, the property before it), a negation turns what it governs into an exclusion. The head noun
    stays required: "preferably a wooden table" hedges ``mat_wood`` only.
-6. **Assembly**: "X or Y" between categories becomes their common super category ("a chair or a stool" ->
+6. **Objects outside the vocabulary and function phrases**: an out-of-vocabulary object noun ("vase", "fridge",
+   "tv") at the head of the target's noun phrase is reported; a function phrase ("to sit on", "to lie down on",
+   "to store things in") is the category of an unnamed object ("something wooden to sit on") and is dropped when
+   its sentence names an object ("a rug to sit on").
+7. **Sentences**: in a description of several sentences the first sentence that names an object names the
+   target; a later sentence whose subject is another object ("a chair is in front of it") is about an anchor and
+   adds nothing; one whose subject is "it"/"this (X)" or the target's category again adds properties only.
+8. **Assembly**: "X or Y" between categories becomes their common super category ("a chair or a stool" ->
    ``super_seating_furniture``), otherwise each alternative gets 0.5; a fine category makes its own super category
    redundant (dropped); a default material ("upholstered" -> fabric) yields to a stated one; a negated roughness
    value means the other one ("not shiny" -> ``roughness_matte``), because the family is the matte/glossy pair.
 
 A fine category implies nothing else; room, location and colour words add nothing; a query with no recognised
-attribute gets empty weights and the note ``"no recognised attribute"``.
+attribute gets empty weights and the note ``"no recognised attribute"``. Words outside the vocabulary (object
+nouns heading the target, material words not said of a location or an anchor) are listed in ``unknown`` and the
+note; when the object asked for has no category but other attributes remain ("a ceramic vase"), the note starts
+with :data:`NOTE_TARGET_UNKNOWN` and names what is ranked instead.
 """
 
 from __future__ import annotations

@@ -311,6 +311,7 @@ LOCATION_PREPS: Final[tuple[str, ...]] = (
     "outside", "outside of", "in", "into", "near to", "next", "in the middle of", "in the corner of",
     "at the end of", "in the corner", "located", "placed", "sitting on", "standing in", "standing on",
     "hanging on", "hanging from", "mounted on", "leaning against", "kept in", "found in", "stored in",
+    "than",  # a comparison's other object is an anchor ("a lamp taller than the bookcase")
 )
 #: spatial prepositions that introduce a property instead when one follows ("in leather", "in a matte finish").
 PROPERTY_PREPS: Final[frozenset[str]] = frozenset({"in"})
