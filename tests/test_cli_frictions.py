@@ -186,3 +186,229 @@ def test_print_json_rounds_floats_to_seven_significant_digits(capsys: pytest.Cap
     assert json.loads(out) == {"p1": 39.8, "ms": [0.08123457, 1234567.0], "n": 3, "ok": True, "s": "0.1000000001"}
     assert "39.800000000000004" not in out
     assert round_floats({"a": (float("nan"), 2)})["a"][1] == 2
+
+
+# ---------------------------------------------------------------------------------------------- 3. progress in a log
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_progress_off_a_terminal_prints_periodic_plain_lines(monkeypatch: pytest.MonkeyPatch) -> None:
+    from frame_retrieval._progress import LINE_MIN_S, Progress
+
+    monkeypatch.delenv("FRAME_PROGRESS", raising=False)
+    log = io.StringIO()  # not a tty, like a log file
+    clock = _Clock()
+    with Progress(168, "world build: houses", "house", stream=log, clock=clock) as p:
+        assert p.mode == "lines"
+        for _ in range(168):
+            clock.t += 0.5
+            p.update(1)
+    lines = log.getvalue().splitlines()
+    # one line per 10 % once the loop has run LINE_MIN_S (the 100 % line is the last)
+    assert len(lines) == 10, lines
+    assert lines[0] == "world build: houses: 17/168 houses (10%), 8 s, about 76 s left"
+    assert lines[3] == "world build: houses: 68/168 houses (40%), 34 s, about 50 s left"
+    assert lines[-1] == "world build: houses: 168/168 houses (100%), 84 s"
+    assert LINE_MIN_S <= 8
+
+
+def test_progress_lines_every_interval_for_unknown_totals_and_postfix() -> None:
+    from frame_retrieval._progress import LINE_EVERY_S, Progress
+
+    log = io.StringIO()
+    clock = _Clock()
+    p = Progress(None, "encode", "text", stream=log, clock=clock)
+    for _ in range(5):
+        clock.t += LINE_EVERY_S
+        p.set_postfix(loss="0.1234")
+        p.update(10)
+    p.close()
+    lines = log.getvalue().splitlines()
+    assert lines[0] == "encode: 10 texts, 30 s (loss=0.1234)"
+    assert len(lines) == 5 and lines[-1].startswith("encode: 50 texts, 2 min 30 s")
+
+
+def test_fast_loops_quiet_option_and_env_print_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    from frame_retrieval._progress import Progress, progress_mode, quiet
+
+    log = io.StringIO()
+    with Progress(100, "fast", stream=log, clock=_Clock()) as p:  # the clock never advances: under LINE_MIN_S
+        for _ in range(100):
+            p.update(1)
+    assert log.getvalue() == ""
+    assert progress_mode(False, log) == "off"
+    with quiet():
+        assert progress_mode(True, log) == "off"
+    assert progress_mode(True, log) == "lines"
+    monkeypatch.setenv("FRAME_PROGRESS", "off")
+    assert progress_mode(True, log) == "off"
+    monkeypatch.setenv("FRAME_PROGRESS", "lines")
+
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    assert progress_mode(True, Tty()) == "lines"
+    monkeypatch.delenv("FRAME_PROGRESS")
+    assert progress_mode(True, Tty()) == "bar"
+
+
+def test_cli_passes_progress_off_a_terminal_and_quiet_turns_it_off(
+    env: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import frame_retrieval.probes.pipeline as pipeline
+
+    seen: list[bool] = []
+
+    def fake_cache(memory: Any, probes: Any, progress: bool = False, **kw: Any) -> dict[str, int]:
+        from frame_retrieval._progress import progress_mode
+
+        seen.append(progress_mode(progress))
+        return {"scenes": 0, "objects": 0, "computed": 0}
+
+    monkeypatch.delenv("FRAME_PROGRESS", raising=False)
+    monkeypatch.setattr(pipeline, "cache_memory", fake_cache)
+    args = ["probes", "cache", "--memory", str(env["memory"]), "--probes", str(env["probes"])]
+    assert _invoke(*args).exit_code == 0
+    assert _invoke("--quiet", *args).exit_code == 0
+    assert seen == ["lines", "off"]  # CliRunner's stderr is not a terminal
+
+
+# ---------------------------------------------------------------------------------------------- 2. LLM backend
+def test_query_llm_without_endpoint_is_a_clean_error(env: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    for var in ("FRAME_LLM_BASE_URL", "OPENAI_BASE_URL"):
+        monkeypatch.delenv(var, raising=False)
+    base = ["query", "--memory", str(env["memory"]), "--probes", str(env["probes"]), "--scene", "house_000"]
+    r = _invoke(*base, "a wooden chair", "--backend", "llm")
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit), r.output
+    assert r.output.startswith("Error: No LLM endpoint is configured. Set FRAME_LLM_BASE_URL")
+    assert "--llm-base-url" in r.output and "Traceback" not in r.output
+    r = _invoke(*base, "a wooden chair", "--backend", "llm", "--llm-base-url", "ftp://nowhere")
+    assert r.exit_code == 2 and "must start with http:// or https://; got 'ftp://nowhere'" in r.output
+
+
+def test_query_llm_base_url_reaches_the_client(env: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    from frame_retrieval.llm import client as client_mod
+
+    asked: dict[str, Any] = {}
+
+    def fake_chat_json(self: Any, messages: Any, **kw: Any) -> dict[str, Any]:
+        asked["url"], asked["model"] = self.url, self.model
+        return {"cat_chair": 1.0}
+
+    monkeypatch.setattr(client_mod.LLMClient, "chat_json", fake_chat_json)
+    r = _invoke("query", "--memory", str(env["memory"]), "--probes", str(env["probes"]), "--scene", "house_000",
+                "a chair", "--backend", "llm", "--llm-base-url", "http://127.0.0.1:9/v1", "--llm-model", "m1",
+                "--no-llm-cache", "--json")
+    assert r.exit_code == 0, r.output
+    assert asked == {"url": "http://127.0.0.1:9/v1/chat/completions", "model": "m1"}
+    assert json.loads(r.stdout)["weights"] == {"cat_chair": 1.0}
+
+
+def test_llm_skip_reason_names_the_environment_variable() -> None:
+    from frame_retrieval.bench.harness import unmet_reason
+
+    reason = unmet_reason({"llm"})
+    assert reason.startswith("needs llm, which this memory/configuration does not provide")
+    assert "set FRAME_LLM_BASE_URL" in reason
+    assert "text-only" in unmet_reason({"visual"})
+
+
+# ---------------------------------------------------------------------------------------------- 8. readable query
+def test_query_prints_category_caption_room_score_and_evidence(env: dict[str, Path]) -> None:
+    r = _invoke("query", "--memory", str(env["memory"]), "--probes", str(env["probes"]), "--scene", "house_000",
+                "a wooden chair, not metal", "--top", "3")
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    assert lines[0] == "weights: cat_chair=1, mat_wood=1, not mat_metal=1"
+    assert lines[1].split() == ["#", "object", "category", "caption", "room", "score", "evidence"]
+    rows = lines[2:]
+    assert len(rows) == 3 and [ln.split()[0] for ln in rows] == ["1.", "2.", "3."]
+    first = rows[0]
+    oid = first.split()[1]
+    row = int(oid.rsplit("_o", 1)[1])
+    cat = ["Table", "Chair", "Cabinet"][row % 3]
+    room = "r0 (living_room)" if row % 2 == 0 else "r1 (bedroom)"
+    assert f" {cat} " in first and room in first
+    assert f"a {cat.lower()} number {row} with a very long" in first and "…" in first  # caption cut to 40 chars
+    assert re.search(r"cat_chair=\d\.\d\d mat_wood=\d\.\d\d not mat_metal=\d\.\d\d$", first)
+    j = _invoke("query", "--memory", str(env["memory"]), "--probes", str(env["probes"]), "--scene", "house_000",
+                "a wooden chair, not metal", "--top", "3", "--json")
+    doc = json.loads(j.stdout)
+    best = doc["ranked"][0]
+    assert best["object_id"] == oid and best["category"] == cat and best["room_type"] in room
+    assert best["caption"].endswith("description") and len(best["caption"]) > 100  # --json: the full caption
+    assert set(best["evidence"]) == {"cat_chair", "mat_wood", "mat_metal"}
+    assert f"{best['score']:.3f}" in first
+
+
+def test_format_answer_without_scene_keeps_the_compact_form(env: dict[str, Path]) -> None:
+    from frame_retrieval.queries import get_decomposer
+    from frame_retrieval.retrieval import format_answer, retrieve
+
+    scene = MemoryStore(env["memory"]).load("house_001")
+    ans = retrieve(scene, ProbeSet.load(env["probes"]), get_decomposer("lexicon").decompose("a table"), top_k=2)
+    compact = format_answer(ans).splitlines()
+    assert compact[0] == "weights: cat_table=1" and compact[1].startswith("  1. house_001_o")
+    wide = format_answer(ans, scene).splitlines()
+    assert wide[1].startswith(" #  object") and len(wide) == 4
+
+
+# ---------------------------------------------------------------------------------------------- 5. umask
+@pytest.fixture()
+def umask_027() -> Any:
+    old = os.umask(0o027)
+    try:
+        yield 0o027
+    finally:
+        os.umask(old)
+
+
+def _mode(p: Path) -> int:
+    return stat.S_IMODE(p.stat().st_mode)
+
+
+def test_atomic_writes_follow_the_umask_like_open(tmp_path: Path, umask_027: int) -> None:
+    from frame_retrieval._io import atomic_write_text, current_umask, make_temp_dir
+
+    assert current_umask() == 0o027
+    p = atomic_write_text(tmp_path / "sub" / "a.json", "{}")
+    with open(tmp_path / "plain.txt", "w") as fh:  # what a normal open() gives under the same umask
+        fh.write("x")
+    assert _mode(p) == _mode(tmp_path / "plain.txt") == 0o640
+    assert _mode(tmp_path / "sub") == 0o750
+    os.chmod(p, 0o604)  # a replaced file keeps its mode, as open(path, "w") would
+    atomic_write_text(p, "{\"a\": 1}")
+    assert _mode(p) == 0o604 and p.read_text() == '{"a": 1}'
+    d = make_temp_dir(".x.", ".import", tmp_path)
+    assert _mode(d) == 0o750
+    os.umask(0o002)
+    q = atomic_write_text(tmp_path / "b.json", "{}")
+    assert _mode(q) == 0o664
+
+
+def test_store_probes_and_import_roots_follow_the_umask(tmp_path: Path, umask_027: int) -> None:
+    store = MemoryStore.create(tmp_path / "mem", {"source": "test"})
+    store.save(_scene("house_000", 3, 1))
+    _probes().save(tmp_path / "probes")
+    files = [tmp_path / "mem" / "memory.json", tmp_path / "mem" / "scenes" / "house_000.json",
+             tmp_path / "mem" / "scenes" / "house_000.safetensors", tmp_path / "probes" / "probes.safetensors",
+             tmp_path / "probes" / "manifest.json"]
+    assert {f.name: _mode(f) for f in files} == {f.name: 0o640 for f in files}
+    assert _mode(tmp_path / "mem" / "scenes") == 0o750 and _mode(tmp_path / "probes") == 0o750
+
+    from frame_retrieval.importers.plain_json import import_scene_graphs
+
+    f = tmp_path / "scenes.json"
+    f.write_text(json.dumps({"scenes": [{"scene_id": "s1", "objects": [
+        {"object_id": "o1", "category": "chair", "center": [0, 0, 0], "size": [1, 1, 1], "visual": [1.0, 0.0]}
+    ]}]}))
+    import_scene_graphs(f, tmp_path / "imported", text_encoder="hashing:16")
+    root = tmp_path / "imported"
+    assert _mode(root) == 0o750  # was 0700 (mkdtemp) whatever the umask
+    assert _mode(root / "memory.json") == 0o640 and _mode(root / "scenes" / "s1.json") == 0o640

@@ -212,17 +212,69 @@ def retrieve(
     return answer_from_scores(S, cols, scene.object_ids, decomposition, top_k=top_k, scene_id=scene.scene_id)
 
 
-def format_answer(answer: Answer) -> str:
-    """Human-readable ranking: one line per object with its score and evidence."""
+#: Longest caption :func:`format_answer` prints (longer ones are cut with "…").
+CAPTION_WIDTH = 40
+#: Most evidence terms :func:`format_answer` prints per object (the query's heaviest attributes first).
+EVIDENCE_TERMS = 3
+
+
+def _cut(text: str, width: int) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= width else text[: width - 1].rstrip() + "…"
+
+
+def describe_object(scene: Scene, row: int) -> dict[str, Any]:
+    """What a person needs to find object ``row`` of ``scene``: ``{"category", "caption", "room", "room_type"}``.
+
+    ``caption`` is the short caption (the caption's ``Type:`` field) when there is one, else the full caption;
+    ``room_type`` is the type of the object's room (``"bedroom"``), or None when the room is unknown.
+    """
+    o = scene.objects[row]
+    room_type = None
+    for r in scene.rooms:
+        if r.room_id == o.room:
+            room_type = r.room_type
+            break
+    return {"category": o.category, "caption": (o.short_caption or o.caption).strip(), "room": o.room,
+            "room_type": room_type}
+
+
+def format_answer(answer: Answer, scene: Scene | None = None, caption_width: int = CAPTION_WIDTH) -> str:
+    """Human-readable ranking: a header with the weights, then one row per object.
+
+    Without ``scene``: rank, object id, score and evidence. With the ``scene`` the answer was computed on: rank,
+    object id, category, short caption (cut to ``caption_width`` characters), room, score and the evidence of the
+    query's :data:`EVIDENCE_TERMS` heaviest attributes (``not a=...`` for an exclusion: the probe's score, low is good).
+    """
     lines = []
     terms = [f"{a}={w:g}" for a, w in answer.weights.items()] + [f"not {a}={w:g}" for a, w in answer.exclusions.items()]
     if terms:
         lines.append("weights: " + ", ".join(terms))
     if answer.note:
         lines.append(f"note: {answer.note}")
+    if scene is None:
+        for k, r in enumerate(answer.ranked, 1):
+            ev = "  ".join(f"{a}={s:.3f}" for a, s in r.evidence.items())
+            lines.append(f"{k:>3}. {r.object_id:<24} {r.score:.4f}   {ev}")
+        return "\n".join(lines)
+    heavy = sorted(
+        [(w, a, False) for a, w in answer.weights.items()] + [(w, a, True) for a, w in answer.exclusions.items()],
+        key=lambda t: -t[0],
+    )
+    rows = [("#", "object", "category", "caption", "room", "score", "evidence")]
     for k, r in enumerate(answer.ranked, 1):
-        ev = "  ".join(f"{a}={s:.3f}" for a, s in r.evidence.items())
-        lines.append(f"{k:>3}. {r.object_id:<24} {r.score:.4f}   {ev}")
+        d = describe_object(scene, r.row)
+        room = "-" if d["room"] is None else (f"{d['room']} ({d['room_type']})" if d["room_type"] else str(d["room"]))
+        shown = [f"{'not ' if neg else ''}{a}={r.evidence[a]:.2f}" for _, a, neg in heavy if a in r.evidence]
+        more = len(shown) - EVIDENCE_TERMS
+        evidence = " ".join(shown[:EVIDENCE_TERMS]) + (f" (+{more} more)" if more > 0 else "")
+        rows.append((f"{k}.", r.object_id, d["category"], _cut(d["caption"], caption_width) or "-", room,
+                     f"{r.score:.3f}", evidence))
+    if len(rows) > 1:
+        widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]) - 1)]
+        for row in rows:
+            cells = [c.rjust(widths[0]) if i == 0 else c.ljust(widths[i]) for i, c in enumerate(row[:-1])]
+            lines.append("  ".join([*cells, row[-1]]).rstrip())
     return "\n".join(lines)
 
 
@@ -234,19 +286,23 @@ def query_memory(
     top_k: int | None = 5,
     backend: str = "lexicon",
     lazy: bool = False,
-) -> tuple[Answer, dict[str, Any]]:
+    decomposer_config: Mapping[str, Any] | None = None,
+) -> tuple[Answer, dict[str, Any], Scene]:
     """Decompose ``text`` with ``backend`` and answer it on a stored scene (the `frame query` command).
 
     Uses the scene's stored score cache when it is valid for the probes; otherwise scores in memory (eager: all
-    probes, the cache is not written back; use `frame probes cache` to ingest). Returns (answer, decomposition JSON).
+    probes, the cache is not written back; use `frame probes cache` to ingest). ``decomposer_config`` goes to the
+    backend (for ``"llm"``: ``base_url``, ``model``, ``timeout_s``, ``cache_dir``). Returns (answer, decomposition
+    JSON, the scene), the scene for :func:`describe_object` / ``format_answer(answer, scene)``.
     """
     from frame_retrieval.memory.store import MemoryStore
     from frame_retrieval.probes.model import ProbeSet
     from frame_retrieval.queries.base import get_decomposer
 
+    decomposer = get_decomposer(backend, **dict(decomposer_config or {}))  # a bad backend/endpoint fails first
     probes = ProbeSet.load(probes_dir)
     scene = MemoryStore(memory).load(scene_id)
-    decomposition = get_decomposer(backend).decompose(text)
+    decomposition = decomposer.decompose(text)
     answer = retrieve(scene, probes, decomposition, top_k=top_k, lazy=lazy)
     note = getattr(decomposition, "note", "")
     if note and not answer.ranked and note not in answer.note:
@@ -257,4 +313,4 @@ def query_memory(
         if callable(to_json)
         else {"weights": dict(decomposition.weights), "exclusions": dict(decomposition.exclusions)}
     )
-    return answer, dec
+    return answer, dec, scene

@@ -215,7 +215,7 @@ def run_bench(
             "machine": machine_info(),
         }
         if unmet:
-            reason = f"needs {', '.join(sorted(unmet))}, which this memory/configuration does not provide"
+            reason = unmet_reason(unmet)
             note(name, f"skipped: {reason}")
             for split in splits:
                 res = ResultFile(meta=ResultMeta(split=split, skipped=reason, fold=fold, **meta_common), rows=[])
@@ -255,6 +255,25 @@ def run_bench(
             produced.append(res)
             note(name, f"{split}: {len(rows)} query-scene pairs")
     return produced
+
+
+#: How to provide each need a method may lack (said in its skip reason).
+NEED_FIXES: dict[str, str] = {
+    "llm": "an OpenAI-compatible LLM endpoint: set FRAME_LLM_BASE_URL (e.g. https://api.openai.com/v1 or "
+    "http://localhost:8000/v1; FRAME_LLM_MODEL and FRAME_LLM_API_KEY as needed) and rerun",
+    "visual": "visual embeddings in the memory (this one is text-only: its objects have no 'visual' array)",
+    "text": "caption embeddings in the memory (its objects have no 'text' array)",
+    "visual_text_encoder": "the visual text tower of the embedded world (only worlds built by `frame world build` "
+    "have one)",
+}
+
+
+def unmet_reason(unmet: Iterable[str]) -> str:
+    """The skip reason of a method whose needs ``unmet`` are not provided, with how to provide each one."""
+    names = sorted(unmet)
+    fixes = [f"{n}: {NEED_FIXES[n]}" for n in names if n in NEED_FIXES]
+    reason = f"needs {', '.join(names)}, which this memory/configuration does not provide"
+    return reason + (f" ({'; '.join(fixes)})" if fixes else "")
 
 
 def _ranking_progress(total: int, enabled: bool, desc: str) -> Any:

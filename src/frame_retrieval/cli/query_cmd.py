@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -18,23 +19,36 @@ def query(
     as_json: bool = typer.Option(False, "--json", help="Print the answer as one JSON object."),
     backend: str = typer.Option("lexicon", "--backend", help="Decomposer: lexicon | llm | oracle."),
     lazy: bool = typer.Option(False, "--lazy", help="Evaluate only the probes the query needs (no score cache)."),
+    llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="With --backend llm: OpenAI-compatible base URL (else FRAME_LLM_BASE_URL)."),
+    llm_model: str | None = typer.Option(None, "--llm-model", help="With --backend llm: model name (else FRAME_LLM_MODEL, default gpt-4o-mini)."),
+    llm_timeout: float = typer.Option(60.0, "--llm-timeout", help="With --backend llm: seconds per request attempt."),
+    llm_cache_dir: Path | None = typer.Option(None, "--llm-cache-dir", help="LLM answer cache (else FRAME_LLM_CACHE_DIR or ~/.cache)."),
+    no_llm_cache: bool = typer.Option(False, "--no-llm-cache", help="Do not read or write the LLM answer cache."),
 ) -> None:
-    """Rank a scene's objects for a query and show the per-attribute evidence."""
-    from frame_retrieval.retrieval import format_answer, query_memory
+    """Rank a scene's objects for a query: rank, id, category, short caption, room, score, evidence (--json: all)."""
+    from frame_retrieval.llm import LLMError
+    from frame_retrieval.retrieval import describe_object, format_answer, query_memory
 
     if top < 1:
         fail(f"--top must be a positive integer; got {top}.")
+    config: dict[str, Any] = {}
+    if backend == "llm":
+        config = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout,
+                  "cache_dir": False if no_llm_cache else llm_cache_dir}
     try:
-        answer, decomposition = query_memory(memory, probes, scene, text, top_k=top, backend=backend, lazy=lazy)
-    except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
+        answer, decomposition, found = query_memory(memory, probes, scene, text, top_k=top, backend=backend,
+                                                    lazy=lazy, decomposer_config=config)
+    except (ValueError, FileNotFoundError, KeyError, ImportError, LLMError) as e:
         fail(str(e.args[0]) if e.args else str(e))
     if as_json:
         out = answer.to_json()
+        for obj in out["ranked"]:
+            obj.update(describe_object(found, obj["row"]))
         out["query"] = text
         out["decomposition"] = decomposition
         print_json(out)
     else:
-        typer.echo(format_answer(answer))
+        typer.echo(format_answer(answer, found))
 
 
 def register(app: typer.Typer) -> None:

@@ -23,7 +23,6 @@ import logging
 import os
 import re
 import shutil
-import tempfile
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import attributes as attr_rules
+from frame_retrieval._io import make_temp_dir
 from frame_retrieval.importers._stats import LabelCounts
 from frame_retrieval.memory.model import ObjectNode, Scene
 from frame_retrieval.vocab import MIN_POSITIVES
@@ -329,7 +329,7 @@ def import_hssd_mini(
 
     encoder = load_text_encoder(text_encoder)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".import", dir=out.parent))
+    tmp = make_temp_dir(f".{out.name}.", ".import", out.parent)  # the umask's folder mode, not mkdtemp's 0700
     summary = ImportSummary(text_encoder=encoder.name, out=str(out))
     try:
         store = MemoryStore.create(

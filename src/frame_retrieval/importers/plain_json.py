@@ -29,7 +29,6 @@ import math
 import os
 import re
 import shutil
-import tempfile
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -39,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import attributes as attr_rules
+from frame_retrieval._io import make_temp_dir
 from frame_retrieval.importers._stats import LabelCounts
 from frame_retrieval.limits import InputLimitError, InputLimits, check_json_depth, describe_unicode_error
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
@@ -342,7 +342,7 @@ def write_memory(
         store.save_many(scenes, progress=progress)
     else:
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".import", dir=out.parent))
+        tmp = make_temp_dir(f".{out.name}.", ".import", out.parent)  # the umask's folder mode, not mkdtemp's 0700
         try:
             store = MemoryStore.create(tmp, meta=meta)
             store.save_many(scenes, progress=progress)

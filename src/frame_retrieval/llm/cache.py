@@ -6,7 +6,6 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +57,9 @@ class JsonCache:
         """Store ``value`` (JSON-serialisable) atomically (temp file then ``os.replace``)."""
         path = self._path(key)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=path.parent)
+        from frame_retrieval._io import temp_file_for
+
+        fd, tmp = temp_file_for(path)  # mode from the umask, as open() would
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as f:
                 json.dump(value, f, ensure_ascii=False, indent=1, sort_keys=True)

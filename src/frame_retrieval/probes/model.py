@@ -16,7 +16,6 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -305,10 +304,14 @@ class ProbeSet:
             )
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{WEIGHTS_FILE}.", suffix=".tmp")
+        from frame_retrieval._io import new_file_mode, temp_file_for
+
+        mode = new_file_mode(out / WEIGHTS_FILE)  # from the umask, as open() would
+        fd, tmp = temp_file_for(out / WEIGHTS_FILE)
         os.close(fd)
         try:
             save_file(dict(self.params), tmp, metadata={"format": "frame-probes", "hash": self.hash})
+            os.chmod(tmp, mode)  # save_file writes a fresh 0600 file
             os.replace(tmp, out / WEIGHTS_FILE)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

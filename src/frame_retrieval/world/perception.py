@@ -21,7 +21,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -214,7 +213,9 @@ class VisualProjection:
         md = {"tower": json.dumps({"gain": self.gain, "gap": self.gap, "meta": meta}, sort_keys=True)}
         data = save({"weight": self.weight, "offset": self.offset}, metadata=md)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        from frame_retrieval._io import temp_file_for
+
+        fd, tmp = temp_file_for(path)  # mode from the umask, as open() would
         try:
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
