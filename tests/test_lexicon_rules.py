@@ -48,6 +48,16 @@ def test_motion_goal_is_the_target(query: str, weights: dict[str, float], exclus
     _check(query, weights, exclusions)
 
 
+def test_motion_verb_with_an_object_moves_it_to_a_destination() -> None:
+    # the verb's object is the target; its goal is where it goes, a location
+    _check("move the lamp over to the table", {"super_lighting": 1.0}, {})
+    _check("bring the wooden chair back to the sofa", {"cat_chair": 1.0, "mat_wood": 1.0}, {})
+    _check("push the small stool to the counter", {"cat_stool": 1.0, "size_small": 1.0}, {})
+    # an object that is not an attribute ("me") leaves the goal as the target
+    _check("take me over to the wooden chair", {"cat_chair": 1.0, "mat_wood": 1.0}, {})
+    _check("guide me to the mirror", {"cat_mirror": 1.0}, {})
+
+
 def test_over_without_a_motion_verb_is_still_a_location() -> None:
     # no motion verb: "over the table" names an anchor, as before
     _check("the lamp over the table", {"super_lighting": 1.0}, {})

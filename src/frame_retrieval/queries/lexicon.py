@@ -304,7 +304,9 @@ def _apply_scopes(items: list[_Item]) -> None:
 
     * **motion goal**: after a motion verb ("walk", "head", "go", ...) a particle before "to" is not a location
       ("walk *over* to the chair", "head *back over* to the lamp"), and a path passed on the way ends at the goal
-      ("walk past the bed *to* the chair", "go around the sofa *to* the lamp");
+      ("walk past the bed *to* the chair", "go around the sofa *to* the lamp"). When the verb has an object
+      ("move *the lamp* over to the table", "bring the chair to the sofa"), the object is the target and the goal
+      is a destination, a location;
     * **leading locative**: a location phrase that opens its sentence, before any attribute, names an anchor or a
       region and ends at "there", "it", a copula or a verb ("in the corner *there* is a chair", "next to the bed
       *stands* a lamp");
@@ -314,7 +316,8 @@ def _apply_scopes(items: list[_Item]) -> None:
     leading = False  # the open location phrase began its sentence, before any attribute
     path = False  # the open location phrase is a path passed on the way to a motion goal
     seen_attr = False  # an attribute (live or dropped) since the sentence began
-    motion = 0  # 0: no motion verb in this sentence; 1: a motion verb, goal not reached; 2: goal reached
+    motion = 0  # 0: no motion verb in this sentence; 1: a motion verb, goal not reached; 2: goal reached;
+    # 3: the motion verb has an object ("move the lamp ..."), so its goal is a destination
     prev_content: _Item | None = None
     for i, it in enumerate(items):
         k, text = it.kind, it.text
@@ -322,10 +325,12 @@ def _apply_scopes(items: list[_Item]) -> None:
             scope = None
             if k == "boundary":
                 seen_attr, motion = False, 0
-        elif motion == 1 and text in D.GOAL_WORDS:
-            motion = 2
-            if scope == "loc" and path:
+        elif motion and text in D.GOAL_WORDS:
+            if motion == 1 and scope == "loc" and path:
                 scope = None  # "walk past the bed to the chair": the goal is the target
+            elif motion == 3 and scope is None:
+                scope, leading, path = "loc", False, False  # "move the lamp to the table": a destination
+            motion = 2
         elif motion == 0 and k in ("word", "filler") and text in D.MOTION_VERBS:
             motion = 1
         elif motion == 1 and text in D.MOTION_PARTICLES and _ends_particle(items, i):
@@ -351,6 +356,8 @@ def _apply_scopes(items: list[_Item]) -> None:
                 it.kind = "filler"
         elif k == "attr":
             seen_attr = True
+            if motion == 1 and scope is None:
+                motion = 3  # the verb's object: "move the lamp over to the table"
             if scope == "loc":
                 it.dropped = True
             elif scope in ("with", "for") and it.entry is not None and it.entry.noun:

@@ -401,6 +401,10 @@ MOTION_VERBS: Final[frozenset[str]] = frozenset({
     "proceeding", "proceeded", "travel", "travels", "travelling", "traveling", "travelled", "traveled", "turn",
     "turns", "turning", "turned", "hurry", "hurries", "hurrying", "hurried", "return", "returns", "returning",
     "returned", "way",  # "make your way over to"
+    # verbs that also take an object ("take me to the chair"; "bring the lamp to the table": a destination)
+    "take", "takes", "taking", "took", "taken", "bring", "brings", "bringing", "brought", "carry", "carries",
+    "carrying", "carried", "push", "pushes", "pushing", "pushed", "pull", "pulls", "pulling", "pulled", "drag",
+    "drags", "dragging", "dragged", "lead", "leads", "leading", "guide", "guides", "guiding", "guided",
 })
 #: particles of a motion verb: "walk *over* to", "head *back* to", "come *on over* to", "go *across* to".
 MOTION_PARTICLES: Final[frozenset[str]] = frozenset({
