@@ -98,12 +98,17 @@ class InputLimits:
                 values[name] = v
         return replace(cls(), **values) if values else cls()
 
-    def refuse(self, name: str, what: str, got: int) -> InputLimitError:
-        """The error for ``what`` (e.g. ``"the pickle asks for a 100000000000-byte bytearray"``) over limit ``name``."""
-        unit = LIMITS[name][3]
+    def refuse(self, name: str, what: str, got: int, *, cli: bool = True) -> InputLimitError:
+        """The error for ``what`` (e.g. ``"the pickle asks builtins.bytearray for a buffer"``) over limit ``name``.
+
+        ``got`` is the amount asked for; ``cli=False`` leaves the CLI option out of the fix (the input is read by
+        commands that have no such option, e.g. stored files).
+        """
+        env, _, _, unit = LIMITS[name]
+        fix = how_to_raise(name) if cli else f"if the input is genuine, raise the limit with the environment variable {env}=N"
         return InputLimitError(
-            f"{what}: {got:,} {unit} in all, over the limit of {getattr(self, name):,} ({LIMITS[name][0]}); "
-            f"refused before allocating it. {how_to_raise(name)[0].upper()}{how_to_raise(name)[1:]}."
+            f"{what} ({got:,} {unit}, over the limit of {getattr(self, name):,} set by {env}); refused before "
+            f"allocating it. {fix[0].upper()}{fix[1:]}."
         )
 
 
@@ -129,12 +134,13 @@ def json_depth(data: bytes | str) -> int:
     return int(np.cumsum(steps).max(initial=0))
 
 
-def check_json_depth(data: bytes | str, where: str, limits: InputLimits | None = None) -> None:
-    """Raise :class:`InputLimitError` when ``data`` nests deeper than ``limits.max_json_depth``."""
+def check_json_depth(data: bytes | str, where: str, limits: InputLimits | None = None, *, cli: bool = True) -> None:
+    """Raise :class:`InputLimitError` when ``data`` nests deeper than ``limits.max_json_depth`` (``cli``: as in
+    :meth:`InputLimits.refuse`)."""
     limits = limits or InputLimits.from_env()
     depth = json_depth(data)
     if depth > limits.max_json_depth:
-        raise limits.refuse("max_json_depth", f"{where}: JSON nested {depth} levels deep", depth)
+        raise limits.refuse("max_json_depth", f"{where}: JSON nested too deep", depth, cli=cli)
 
 
 def describe_unicode_error(exc: UnicodeDecodeError) -> str:

@@ -142,8 +142,8 @@ class _Budget:
     def add_elements(self, n: int, what: str) -> None:
         self.elements += n
         if self.elements > self.limits.max_elements:
-            raise PickleLimitError(str(self.limits.refuse("max_elements", f"the pickle asks {what} to build a container of "
-                                                          f"{n:,} items", self.elements)))
+            raise PickleLimitError(str(self.limits.refuse("max_elements", f"the pickle asks {what} to build a container "
+                                                          f"of {n:,} items", self.elements)))
 
     def add_bytes(self, n: int, what: str) -> None:
         self.array_bytes += n
@@ -374,7 +374,7 @@ def _read_stream(fh: Any, name: str, size: int, limits: InputLimits) -> bytes:
         fh.seek(0)
         if head != _GZIP_MAGIC:
             if size > cap:
-                raise PickleLimitError(str(limits.refuse("max_input_bytes", f"{name} is {size:,} bytes", size)))
+                raise PickleLimitError(str(limits.refuse("max_input_bytes", f"{name} is too large", size)))
             return bytes(fh.read())
         out = bytearray()
         d = zlib.decompressobj(16 + zlib.MAX_WBITS)

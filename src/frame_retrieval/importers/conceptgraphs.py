@@ -229,7 +229,7 @@ def read_conceptgraphs(
             "'objects' = a list of object dicts (MapObjectList.to_serializable())."
         )
     if len(raw_objects) > limits.max_elements:
-        raise limits.refuse("max_elements", f"{pkl}: 'objects' lists {len(raw_objects):,} entries", len(raw_objects))
+        raise limits.refuse("max_elements", f"{pkl}: 'objects' lists too many entries", len(raw_objects))
     missing: Counter[str] = Counter()
     skipped: Counter[str] = Counter()
     captions = dict(captions or {})

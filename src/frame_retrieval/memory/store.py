@@ -170,9 +170,9 @@ def _read_json(path: Path, what: str, raw: bytes | None = None) -> Any:
             "the file is corrupt or not a FRAME file; restore it, or re-create it with frame_retrieval.memory.store",
         ) from None
     try:
-        check_json_depth(text, f"the {what}")
+        check_json_depth(text, f"the {what}", cli=False)
     except InputLimitError as e:
-        raise _fail(str(path), "", str(e).rstrip("."), "the file is corrupt; restore or re-create it") from None
+        raise _fail(str(path), "", str(e).rstrip("."), "or, if the file is corrupt, restore or re-create it") from None
     try:
         return json.loads(text, parse_constant=_reject_constant)
     except RecursionError:  # pragma: no cover - the depth check comes first

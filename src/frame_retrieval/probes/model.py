@@ -85,7 +85,7 @@ def _parse_json_file(path: Path, what: str) -> Any:
             "Fix: restore it, or retrain with `frame probes train`."
         ) from None
     try:
-        check_json_depth(text, f"{path}: the {what}")
+        check_json_depth(text, f"{path}: the {what}", cli=False)
         return json.loads(text)
     except json.JSONDecodeError as e:
         raise ProbeFormatError(

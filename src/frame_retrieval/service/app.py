@@ -58,7 +58,8 @@ class QueryRequest(BaseModel):
         examples=["a wooden table, preferably not metal"],
     )
     top_k: int | None = Field(
-        5, ge=1, strict=True, description="How many objects to return, best first; null for all of them."
+        5, ge=1, le=1_000_000, strict=True,
+        description="How many objects to return, best first (at most 1000000); null for all of them."
     )
     backend: Backend | None = Field(None, description="Decomposer; default: the one the service was started with.")
 
@@ -229,7 +230,7 @@ class BodyGuard:
         depth = json_depth(text)
         if depth > limits.max_json_depth:
             return 400, (
-                f"The request body is JSON nested {depth} levels deep; the limit is {limits.max_json_depth} "
+                f"The request body is JSON nested {depth:,} levels deep; the limit is {limits.max_json_depth} "
                 "(FRAME_MAX_JSON_DEPTH). Send a flat JSON object such as {\"scene_id\": ..., \"query\": ...}."
             )
         try:
