@@ -58,6 +58,20 @@ def test_motion_verb_with_an_object_moves_it_to_a_destination() -> None:
     _check("guide me to the mirror", {"cat_mirror": 1.0}, {})
 
 
+def test_motion_goal_before_a_search_is_a_waypoint() -> None:
+    # "go to X and find Y": Y is the target, X a waypoint
+    _check("go to the table and find the lamp", {"super_lighting": 1.0}, {})
+    _check("walk towards the bed and find the small lamp on the nightstand.", {"super_lighting": 1.0, "size_small": 1.0}, {})
+    _check("walk to the wooden table and then get the glossy chair next to it", {"cat_chair": 1.0, "roughness_glossy": 1.0}, {})
+    _check("go to the bed and look for a tall lamp", {"super_lighting": 1.0, "size_tall": 1.0}, {})
+    d = lexicon_decompose("head over to the sofa, then grab the cushion")
+    assert d.weights == {} and d.unknown == ["cushion"]
+    # no object of its own after the verb: the goal stays the target
+    _check("walk to the cabinet and open it", {"cat_cabinet": 1.0}, {})
+    # no search verb: a plain conjunction keeps both
+    _check("go to the table and the chair", {"cat_table": 1.0, "cat_chair": 1.0}, {})
+
+
 def test_over_without_a_motion_verb_is_still_a_location() -> None:
     # no motion verb: "over the table" names an anchor, as before
     _check("the lamp over the table", {"super_lighting": 1.0}, {})

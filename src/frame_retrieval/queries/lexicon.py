@@ -306,7 +306,8 @@ def _apply_scopes(items: list[_Item]) -> None:
       ("walk *over* to the chair", "head *back over* to the lamp"), and a path passed on the way ends at the goal
       ("walk past the bed *to* the chair", "go around the sofa *to* the lamp"). When the verb has an object
       ("move *the lamp* over to the table", "bring the chair to the sofa"), the object is the target and the goal
-      is a destination, a location;
+      is a destination, a location. A goal followed by "and find/get/look for ..." another object is a waypoint
+      ("walk to the bed and find the lamp": the bed is an anchor);
     * **leading locative**: a location phrase that opens its sentence, before any attribute, names an anchor or a
       region and ends at "there", "it", a copula or a verb ("in the corner *there* is a chair", "next to the bed
       *stands* a lamp");
@@ -318,19 +319,26 @@ def _apply_scopes(items: list[_Item]) -> None:
     seen_attr = False  # an attribute (live or dropped) since the sentence began
     motion = 0  # 0: no motion verb in this sentence; 1: a motion verb, goal not reached; 2: goal reached;
     # 3: the motion verb has an object ("move the lamp ..."), so its goal is a destination
+    goal_start = -1  # index of the goal word of an intransitive motion ("walk to ..."), while it can be a waypoint
+    waypoints: list[tuple[int, int]] = []  # (goal word, the "and" before a search verb)
     prev_content: _Item | None = None
     for i, it in enumerate(items):
         k, text = it.kind, it.text
         if k in ("boundary", "comma", "rel"):
             scope = None
             if k == "boundary":
-                seen_attr, motion = False, 0
+                seen_attr, motion, goal_start = False, 0, -1
         elif motion and text in D.GOAL_WORDS:
-            if motion == 1 and scope == "loc" and path:
-                scope = None  # "walk past the bed to the chair": the goal is the target
+            if motion == 1:
+                goal_start = i
+                if scope == "loc" and path:
+                    scope = None  # "walk past the bed to the chair": the goal is the target
             elif motion == 3 and scope is None:
                 scope, leading, path = "loc", False, False  # "move the lamp to the table": a destination
             motion = 2
+        elif goal_start >= 0 and text in D.THEN_WORDS and _next_is_search(items, i):
+            waypoints.append((goal_start, i))  # "walk to the bed and find ...": a new clause looks for the target
+            scope, goal_start = None, -1
         elif motion == 0 and k in ("word", "filler") and text in D.MOTION_VERBS:
             motion = 1
         elif motion == 1 and text in D.MOTION_PARTICLES and _ends_particle(items, i):
@@ -368,6 +376,28 @@ def _apply_scopes(items: list[_Item]) -> None:
         it.scope = scope
         if it.kind != "filler":
             prev_content = it
+    for a, b in waypoints:
+        # the goal is a waypoint only when the search names an object of its own ("... and open it" does not)
+        j = b + 1
+        while j < len(items) and not (items[j].kind == "boundary" and items[j].text in _SENTENCE_ENDS):
+            x = items[j]
+            if (x.is_attr and x.is_category) or (x.entry is not None and x.entry.kind == "oov" and x.scope is None):
+                for m in range(a, b):
+                    if items[m].kind == "attr":
+                        items[m].dropped, items[m].scope = True, "loc"
+                break
+            j += 1
+
+
+_SEARCH_SKIP: Final[frozenset[str]] = D.THEN_WORDS | D.SEARCH_FILLERS
+
+
+def _next_is_search(items: list[_Item], i: int) -> bool:
+    """True when a search verb ("find", "get", "look for", ...) follows ``i``, after a few empty words."""
+    j = i + 1
+    while j < len(items) and j <= i + 3 and items[j].text in _SEARCH_SKIP:
+        j += 1
+    return j < len(items) and items[j].text in D.SEARCH_VERBS
 
 
 def _ends_particle(items: list[_Item], i: int) -> bool:

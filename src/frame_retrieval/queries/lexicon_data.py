@@ -413,6 +413,15 @@ MOTION_PARTICLES: Final[frozenset[str]] = frozenset({
 })
 #: words that end a motion phrase at its goal ("to", "towards").
 GOAL_WORDS: Final[frozenset[str]] = frozenset({"to", "towards", "toward", "until", "till"})
+#: words that start the next step of an instruction ("walk to the bed *and* find the lamp", "..., *then* get ...").
+THEN_WORDS: Final[frozenset[str]] = frozenset({"and", "then", "and then", "and also", "plus"})
+#: empty words between a step word and its verb ("and *then* find", "and *please* get", "and *you can* see").
+SEARCH_FILLERS: Final[frozenset[str]] = frozenset({"please", "you", "i", "we", "can", "could", "will", "should", "try", "to"})
+#: verbs that name what is looked for: after a motion goal they make the goal a waypoint.
+SEARCH_VERBS: Final[frozenset[str]] = frozenset({
+    "find", "locate", "get", "grab", "fetch", "pick", "look for", "search for", "looking for", "searching for", "spot",
+    "see", "show", "bring", "take", "check", "open", "use", "identify",
+})
 #: path prepositions: after a motion verb they name what is passed on the way ("walk past the bed to the chair").
 PATH_PREPS: Final[frozenset[str]] = frozenset({
     "past", "through", "via", "beyond", "across", "around", "round", "along", "over", "by", "under", "between",
