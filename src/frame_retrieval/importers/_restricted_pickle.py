@@ -364,7 +364,7 @@ def read_limited(path: str | os.PathLike[str], limits: InputLimits | None = None
     """
     p = Path(path)
     with open(p, "rb") as fh:
-        return _read_stream(fh, p.name, os.fstat(fh.fileno()).st_size, limits or InputLimits.from_env())
+        return _read_stream(fh, "the file", os.fstat(fh.fileno()).st_size, limits or InputLimits.from_env())
 
 
 def _read_stream(fh: Any, name: str, size: int, limits: InputLimits) -> bytes:
