@@ -412,3 +412,69 @@ def test_store_probes_and_import_roots_follow_the_umask(tmp_path: Path, umask_02
     root = tmp_path / "imported"
     assert _mode(root) == 0o750  # was 0700 (mkdtemp) whatever the umask
     assert _mode(root / "memory.json") == 0o640 and _mode(root / "scenes" / "s1.json") == 0o640
+
+
+# ---------------------------------------------------------------------------------------------- 4. CLI words
+def test_unknown_scene_error_is_worded_for_the_cli_and_for_python(env: dict[str, Path]) -> None:
+    r = _invoke("query", "--memory", str(env["memory"]), "--probes", str(env["probes"]), "--scene", "house_00",
+                "a chair")
+    assert r.exit_code == 2, r.output
+    assert "has no scene 'house_00'. Did you mean" in r.output and "'house_000'" in r.output
+    assert f"list them with `frame memory scenes --memory {env['memory']}`" in r.output
+    assert "MemoryStore" not in r.output
+    with pytest.raises(KeyError, match=r"see MemoryStore\.scene_ids\(\)"):
+        MemoryStore(env["memory"]).load("house_00")  # the library keeps the Python wording
+
+
+def test_missing_index_and_kfold_protocol_errors_name_flags(tmp_path: Path, env: dict[str, Path]) -> None:
+    (tmp_path / "empty").mkdir()
+    r = _invoke("query", "--memory", str(tmp_path / "empty"), "--probes", str(env["probes"]), "--scene", "s",
+                "a chair")
+    assert r.exit_code == 2 and "point --memory at an existing memory root" in r.output, r.output
+    assert "MemoryStore.create" not in r.output
+    kf = tmp_path / "kfold"
+    kf.mkdir()
+    (kf / "kfold.json").write_text("{}")
+    r = _invoke("probes", "train", "--protocol", str(kf), "--out", str(tmp_path / "p"))
+    assert r.exit_code == 2 and f"for one fold pass --protocol {kf}/fold0" in r.output, r.output
+    assert "KFoldProtocol.load" not in r.output
+
+
+def test_bench_report_names_the_split_flag(tmp_path: Path) -> None:
+    from frame_retrieval.bench.results import ResultFile, ResultMeta, make_row, save_result
+
+    rows = [make_row("s1", "chair", "C1", "chair/0", ["o1", "o2"], {"o1"}, 1.0, 0.1, query="a chair")]
+    meta = ResultMeta(method="zs-visual", split="val", hashes={"world": "w"}, config={}, synthetic=True)
+    save_result(ResultFile(meta, rows), tmp_path / "res")
+    r = _invoke("bench", "report", "--results", str(tmp_path / "res"))
+    assert r.exit_code == 2, r.output
+    assert "No results for split 'test'" in r.output and "pass --split val" in r.output
+    assert "split=" not in r.output
+    r = _invoke("bench", "report", "--results", str(tmp_path / "res"), "--split", "val", "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["methods"]["zs-visual"]["P@1"] == 100.0
+
+
+def test_memory_scenes_and_reindex_repairs_a_damaged_index(tmp_path: Path) -> None:
+    store = MemoryStore.create(tmp_path / "mem", {"source": "test"})
+    store.save(_scene("house_000", 3, 1))
+    store.save(_scene("house_001", 2, 2))
+    r = _invoke("memory", "scenes", "--memory", str(tmp_path / "mem"))
+    assert r.exit_code == 0, r.output
+    assert r.stdout.splitlines() == [f"{tmp_path / 'mem'}: 2 scene(s), 5 objects", "  house_000  (3 objects)",
+                                     "  house_001  (2 objects)"]
+    doc = json.loads(_invoke("memory", "scenes", "--memory", str(tmp_path / "mem"), "--json").stdout)
+    assert doc["scenes"] == [{"scene_id": "house_000", "n_objects": 3}, {"scene_id": "house_001", "n_objects": 2}]
+
+    index = tmp_path / "mem" / "memory.json"
+    good = json.loads(index.read_text())
+    bad = dict(good, scenes=[good["scenes"][0], good["scenes"][0]])  # a duplicate entry
+    index.write_text(json.dumps(bad))
+    r = _invoke("memory", "scenes", "--memory", str(tmp_path / "mem"))
+    assert r.exit_code == 2 and "duplicate scene id 'house_000'" in r.output
+    assert f"rebuild the index with `frame memory reindex --memory {tmp_path / 'mem'}`" in r.output
+    r = _invoke("memory", "reindex", "--memory", str(tmp_path / "mem"))
+    assert r.exit_code == 0 and "2 scene(s)" in r.output, r.output
+    fixed = MemoryStore(tmp_path / "mem")
+    assert fixed.scene_ids() == ["house_000", "house_001"] and fixed.meta == {"source": "test"}
+    assert fixed.load("house_001").n_objects == 2

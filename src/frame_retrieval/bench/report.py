@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import vocab
+from frame_retrieval._wording import fix
 from frame_retrieval.bench import plots
 from frame_retrieval.bench.metrics import METRIC_NAMES, pair_metrics, summarize
 from frame_retrieval.bench.results import PairRow, ResultFile, atomic_write_text, load_results
@@ -324,7 +325,11 @@ def render_report(
         by_split[f.meta.split][f.meta.method].append(f)
     if split not in by_split:
         have = ", ".join(sorted(by_split)) or "none with rows"
-        raise ValueError(f"No results for split {split!r} under {results_dir} (splits present: {have}); pass split=...")
+        first = sorted(by_split)[0] if by_split else "test"
+        raise ValueError(
+            f"No results for split {split!r} under {results_dir} (splits present: {have}); "
+            + fix(f"pass split={first!r}.", f"pass --split {first}, or evaluate {split} with `frame bench --splits {split}`.")
+        )
 
     main = by_split[split]
     info = {m: _method_info(m, fs) for m, fs in main.items()}

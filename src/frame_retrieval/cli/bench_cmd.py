@@ -129,7 +129,8 @@ def bench(
                 typer.echo((Path(results) / "report.md").read_text())
             return
         run_bench(proto, names, results, cfg, on_method=lambda m, s: typer.echo(f"[{m}] {s}", err=True))
-        rep = render_report(results, probe_reports=probe_reports_in(results) or None)
+        main_split = "test" if "test" in split_list else split_list[0]  # the table's split: test unless not run
+        rep = render_report(results, probe_reports=probe_reports_in(results) or None, split=main_split)
     except (ValueError, FileNotFoundError, EncoderError) as exc:
         fail(str(exc))
     if as_json:
@@ -145,6 +146,7 @@ def report(
     results: Path = typer.Option(..., "--results", help="A results folder written by `frame bench`."),
     probes: list[Path] = typer.Option(None, "--probes", help="Probe folder(s) whose report.json to include."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
+    split: str = typer.Option("test", "--split", help="The split of the main table: test (the paper's) or val."),
 ) -> None:
     """Re-render the report (Markdown, JSON, PNG plots) from result files, without rerunning anything."""
     from frame_retrieval.bench.harness import probe_reports_in
@@ -167,7 +169,7 @@ def report(
         return
     reps: Any = list(probes) if probes else (probe_reports_in(results) or None)
     try:
-        rep = render_report(results, probe_reports=reps)
+        rep = render_report(results, probe_reports=reps, split=split)
     except (ValueError, FileNotFoundError) as exc:
         fail(str(exc))
     if as_json:

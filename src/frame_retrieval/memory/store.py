@@ -33,6 +33,7 @@ import numpy as np
 
 from frame_retrieval.limits import InputLimitError, check_json_depth, describe_unicode_error
 from frame_retrieval._io import atomic_write_bytes
+from frame_retrieval._wording import fix
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, check_attribute
 
@@ -88,6 +89,20 @@ class MemoryFormatError(ValueError):
 def _fail(source: str, where: str, what: str, fix: str) -> MemoryFormatError:
     loc = f"{source}: {where}" if where else source
     return MemoryFormatError(f"{loc}: {what}. Fix: {fix}")
+
+
+def _fix_list_scenes(root: Path, prefix: str = "") -> str:
+    return prefix + fix(
+        f"list the scenes with MemoryStore({str(root)!r}).scene_ids()",
+        f"list the scenes with `frame memory scenes --memory {root}`",
+    )
+
+
+def _fix_rebuild_index(root: Path) -> str:
+    return fix(
+        f"rebuild the index with MemoryStore.rebuild_index({str(root)!r})",
+        f"rebuild the index with `frame memory reindex --memory {root}`",
+    )
 
 
 # ---------------------------------------------------------------------------------------------- atomic writes
@@ -182,7 +197,11 @@ def _read_json(path: Path, what: str, raw: bytes | None = None) -> Any:
             str(path),
             "",
             f"is not valid JSON ({e})",
-            "the file is corrupt; re-create it with frame_retrieval.memory.store (save_scene / MemoryStore.save)",
+            fix(
+                "the file is corrupt; re-create it with frame_retrieval.memory.store (save_scene / MemoryStore.save)",
+                "the file is corrupt; restore it, or rebuild the memory with the command that made it "
+                "(`frame world build`, `frame import ...`)",
+            ),
         ) from None
 
 
@@ -689,7 +708,7 @@ def _load_with_doc(json_path: Path, st_path: Path) -> tuple[Scene, dict[str, Any
             source,
             "",
             "scene file not found",
-            "check the path / scene id; list the scenes with MemoryStore(root).scene_ids()",
+            _fix_list_scenes(json_path.parent.parent, "check the path / scene id; "),
         )
     raw = _read_bytes(json_path, "scene file")
     doc = _read_json(json_path, "scene file", raw)
@@ -790,7 +809,12 @@ class MemoryStore:
                 str(self._index_path),
                 "",
                 "no memory index here",
-                f"create the store with MemoryStore.create({str(self.root)!r}, meta) or point at an existing memory root",
+                fix(
+                    f"create the store with MemoryStore.create({str(self.root)!r}, meta) or point at an existing "
+                    "memory root",
+                    "point --memory at an existing memory root (a folder made by `frame world build --out DIR` or "
+                    "`frame import ... --out DIR`)",
+                ),
             )
         doc = _read_json(self._index_path, "memory index")
         self._validate_index(doc)
@@ -818,7 +842,11 @@ class MemoryStore:
                 str(index),
                 "",
                 "a memory store already exists here",
-                "open it with MemoryStore.open(root), or choose an empty folder",
+                fix(
+                    "open it with MemoryStore.open(root), or choose an empty folder",
+                    "choose an empty --out folder, or pass --force to replace it (--append to add to it) where the "
+                    "command has those options",
+                ),
             )
         meta_doc = _jsonable(dict(meta or {}), str(index), "meta")
         (root / SCENES_DIR).mkdir(parents=True, exist_ok=True)
@@ -847,13 +875,13 @@ class MemoryStore:
             if isinstance(n, bool) or not isinstance(n, int) or n < 0:
                 raise _fail(
                     src, f"scenes[{i}].n_objects", f"must be a non-negative integer, got {n!r}",
-                    "rebuild the index with MemoryStore.reindex()",
+                    _fix_rebuild_index(self.root),
                 )
             for key in ("sha256", "content_sha256"):
                 if not isinstance(s[key], str) or not re.fullmatch(r"[0-9a-f]{64}", s[key]):
                     raise _fail(
                         src, f"scenes[{i}].{key}", f"must be a sha256 hex string, got {s[key]!r}",
-                        "rebuild the index with MemoryStore.reindex()",
+                        _fix_rebuild_index(self.root),
                     )
             raise _fail(src, "scenes", "must be a list", "use [] for no scenes")
         seen: set[str] = set()
@@ -865,7 +893,7 @@ class MemoryStore:
                     src,
                     f"scenes[{i}].scene_id",
                     f"duplicate scene id {sid!r}",
-                    "rebuild the index with MemoryStore.reindex()",
+                    _fix_rebuild_index(self.root),
                 )
             seen.add(sid)
 
@@ -886,7 +914,8 @@ class MemoryStore:
             close = difflib.get_close_matches(str(scene_id), list(self._scenes), n=3)
             hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
             raise KeyError(
-                f"Memory {str(self.root)!r} has no scene {scene_id!r}.{hint} It has {len(self._scenes)} scene(s); see MemoryStore.scene_ids()."
+                f"Memory {str(self.root)!r} has no scene {scene_id!r}.{hint} It has {len(self._scenes)} scene(s); "
+                + fix("see MemoryStore.scene_ids().", f"list them with `frame memory scenes --memory {self.root}`.")
             )
 
     # reading --------------------------------------------------------------------------------------------------
@@ -925,14 +954,22 @@ class MemoryStore:
                 str(json_path),
                 "scene_id",
                 f"is {scene.scene_id!r} but the file is indexed as {scene_id!r}",
-                "a scene file must be named <scene_id>.json; re-save the scene through MemoryStore.save",
+                fix(
+                    "a scene file must be named <scene_id>.json; re-save the scene through MemoryStore.save",
+                    "a scene file must be named <scene_id>.json; rename it, then run "
+                    f"`frame memory reindex --memory {self.root}`",
+                ),
             )
         if hashlib.sha256(raw).hexdigest() != self._scenes[scene_id]["sha256"]:
             raise _fail(
                 str(json_path),
                 "",
                 f"differs from the version recorded in {INDEX_NAME} (an interrupted save or an edit outside MemoryStore)",
-                "re-save the scene with MemoryStore.save, or accept the files as they are with MemoryStore.reindex()",
+                fix(
+                    "re-save the scene with MemoryStore.save, or accept the files as they are with MemoryStore.reindex()",
+                    "rebuild the memory with the command that made it, or accept the files as they are with "
+                    f"`frame memory reindex --memory {self.root}`",
+                ),
             )
         return scene
 
@@ -1047,6 +1084,39 @@ class MemoryStore:
         self._scenes = entries
         self._write_index()
         return list(entries)
+
+    @classmethod
+    def rebuild_index(cls, root: str | os.PathLike[str], progress: bool = False) -> MemoryStore:
+        """Rewrite ``memory.json`` from the scene files under ``scenes/``, also when the index itself is damaged
+        (unreadable, wrongly typed entries, duplicate ids); returns the store.
+
+        The root's ``meta`` and the scene order are kept from the old index where it can still be read; scene files
+        it does not list follow in sorted order. Every scene file is validated (:meth:`reindex`).
+        """
+        root = Path(root)
+        index = root / INDEX_NAME
+        if not (root / SCENES_DIR).is_dir():
+            raise _fail(
+                str(root),
+                "",
+                f"has no {SCENES_DIR}/ folder, so there is nothing to index",
+                "point at a memory root (the folder made by `frame world build` or `frame import ...`)",
+            )
+        meta: dict[str, Any] = {}
+        order: list[str] = []
+        with contextlib.suppress(ValueError, OSError, RecursionError):
+            doc = _read_json(index, "memory index")
+            if isinstance(doc, dict) and isinstance(doc.get("meta"), dict):
+                meta = _jsonable(doc["meta"], str(index), "meta")
+            if isinstance(doc, dict) and isinstance(doc.get("scenes"), list):
+                order = [s["scene_id"] for s in doc["scenes"] if isinstance(s, dict) and isinstance(s.get("scene_id"), str)]
+        store = cls.__new__(cls)
+        store.root = root
+        store._index_path = index
+        store._meta = meta
+        store._scenes = {sid: {} for sid in dict.fromkeys(order)}
+        store.reindex(progress=progress)
+        return store
 
     def __repr__(self) -> str:
         return f"MemoryStore({str(self.root)!r}, {len(self)} scenes)"

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from frame_retrieval._io import atomic_write_text
+from frame_retrieval._wording import fix
 from frame_retrieval.protocol.paraphrase import QueryForm
 
 logger = logging.getLogger(__name__)
@@ -233,8 +234,12 @@ class Protocol:
         missing = [f for f in PROTOCOL_FILES if not (d / f).is_file()]
         if missing and (d / "kfold.json").is_file():
             raise ProtocolError(
-                f"{str(d)!r} is a k-fold protocol (kfold.json): load it with KFoldProtocol.load, or one fold with "
-                f"Protocol.load('{d}/fold0'). `frame bench --protocol {d}` runs every fold."
+                f"{str(d)!r} is a k-fold protocol (kfold.json): "
+                + fix(
+                    f"load it with KFoldProtocol.load, or one fold with Protocol.load('{d}/fold0'). "
+                    f"`frame bench --protocol {d}` runs every fold.",
+                    f"`frame bench --protocol {d}` runs every fold; for one fold pass --protocol {d}/fold0.",
+                )
             )
         if missing:
             raise ProtocolError(f"Protocol directory {str(d)!r} lacks {', '.join(missing)}. {hint}")

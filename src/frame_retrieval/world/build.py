@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy as np
 
 from frame_retrieval._io import atomic_write_text
+from frame_retrieval._wording import fix
 from frame_retrieval.world import captions as captioner
 from frame_retrieval.world.catalogue import (
     CATALOGUE_SCALE,
@@ -91,7 +92,8 @@ def _prepare_out(out: Path, force: bool) -> None:
     if out.is_dir() and any(out.iterdir()) and not is_world(out) and not force:
         raise WorldError(
                 f"The output folder '{out}' is not empty and holds no embedded world; refusing to write into it. "
-                "Choose an empty or new folder, or pass force=True (CLI: --force) to write the world there anyway."
+                + fix("Choose an empty or new folder, or pass force=True to write the world there anyway.",
+                      "Choose an empty or new --out folder, or pass --force to write the world there anyway.")
             )
     for name in _OWNED:
         p = out / name
