@@ -146,6 +146,9 @@ SENTENCES: list[Case] = [
     ("it is in the corner. it is a tall lamp. a sofa is next to it.", {"super_lighting": 1.0, "size_tall": 1.0}, {}),
     ("a table. preferably not metal.", {"cat_table": 1.0}, {"mat_metal": 0.8}),
     ("the stool is small! the bed beside it is not wooden.", {"cat_stool": 1.0, "size_small": 1.0}, {}),
+    # a negated object in a later sentence is an exclusion for the target, not an anchor
+    ("the bed. not the sofa.", {"cat_bed": 1.0}, {"cat_couch": 1.0}),
+    ("a wooden chair. not the stool, and not metal.", {"cat_chair": 1.0, "mat_wood": 1.0}, {"cat_stool": 1.0, "mat_metal": 1.0}),
 ]
 
 

@@ -585,9 +585,10 @@ def _apply_sentences(items: list[_Item], sentences: list[range]) -> None:
     noun) names the target; each later sentence is about the target or about an anchor, by its subject (its first
     object mention outside a location phrase):
 
-    * a reference ("it", "its", "this", "this table", "they") or a definite mention of a related category ("the
-      chair" when the target is a chair): about the target; its properties and exclusions are kept, its
-      categories are dropped (the target's category is already stated: "this desk ... this table" is one object);
+    * a reference ("it", "its", "this", "this table", "they"), a negated attribute ("not the sofa") or a definite
+      mention of a related category ("the chair" when the target is a chair): about the target; its properties
+      and exclusions are kept, its positive categories are dropped (the target's category is already stated:
+      "this desk ... this table" is one object);
     * any other object ("a chair is in front of it", "the bed is large", "another chair"): an anchor; all of that
       sentence's attributes are dropped and its out-of-vocabulary words are not reported;
     * no subject at all (a fragment: "Preferably wooden."): about the target, kept.
@@ -609,8 +610,8 @@ def _apply_sentences(items: list[_Item], sentences: list[range]) -> None:
             x = items[j]
             if x.scope is not None:
                 continue  # "next to it", "with a chair": not the subject
-            if x.text in D.REFERENCES and x.kind in ("filler", "word"):
-                head = "target"
+            if (x.text in D.REFERENCES and x.kind in ("filler", "word")) or (x.is_attr and x.negated):
+                head = "target"  # "it is ...", "this table ...", "not the sofa" (an exclusion for the target)
             elif x.oov or (x.is_attr and x.is_category):
                 definite = not any(items[m].text in D.INDEFINITES for m in _determiners(items, j))
                 same = (x.oov and x.text in target_nouns) or (
@@ -626,7 +627,7 @@ def _apply_sentences(items: list[_Item], sentences: list[range]) -> None:
                 x.scope, x.oov = "anchor", False
                 if x.is_attr:
                     x.dropped = True
-            elif x.is_attr and x.is_category:
+            elif x.is_attr and x.is_category and not x.negated:
                 x.dropped = True
 
 
