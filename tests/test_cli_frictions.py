@@ -478,3 +478,35 @@ def test_memory_scenes_and_reindex_repairs_a_damaged_index(tmp_path: Path) -> No
     fixed = MemoryStore(tmp_path / "mem")
     assert fixed.scene_ids() == ["house_000", "house_001"] and fixed.meta == {"source": "test"}
     assert fixed.load("house_001").n_objects == 2
+
+
+# ---------------------------------------------------------------------------------------------- 9. README example
+def _readme_python_example() -> str:
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Python API", 1)[1]
+    m = re.search(r"```python\n(.*?)```", section, re.S)
+    assert m, "README's Python API section has no python block"
+    return m.group(1)
+
+
+def test_readme_python_example_runs_on_the_folders_it_names(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = _readme_python_example()
+    assert 'ProbeSet.load("probes-vis")' in code and 'MemoryStore("world")' in code
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    api = readme.split("## Python API", 1)[1].split("```python", 1)[0]
+    for cmd in ("frame world build --size small --seed 0 --out world", "--out protocol", "--out probes-vis"):
+        assert cmd in api  # the README names the commands that make the example's inputs
+    # stand-ins for those folders: a 3-scene memory and random probes (the real ones take minutes to build)
+    store = MemoryStore.create(tmp_path / "world", {"source": "test"})
+    for i in range(3):
+        store.save(_scene(f"house_{i:03d}", 5, i))
+    _probes().save(tmp_path / "probes-vis")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "['house_000', 'house_001', 'house_002']"
+    assert out[1] == "weights: cat_chair=1, mat_wood=1, not mat_metal=0.8"
+    assert out[2].split()[:3] == ["#", "object", "category"] and out[3].startswith("1.  house_000_o")
+    assert out[-1].startswith("house_000_o") and "'cat_chair':" in out[-1]
