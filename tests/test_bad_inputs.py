@@ -304,6 +304,53 @@ def test_probes_with_non_finite_weights_are_not_saved(tmp_path: Path) -> None:
     assert not (tmp_path / "p").exists()
 
 
+# ---------------------------------------------------------------------------------------------- other files read
+def _protocol_dir(env: dict[str, Path], protocol_json: bytes) -> Path:
+    from frame_retrieval.protocol.model import PROTOCOL_FILES
+
+    d = env["bad"] / "protocol"
+    d.mkdir()
+    for f in PROTOCOL_FILES:
+        (d / f).write_text("{}")
+    (d / "protocol.json").write_bytes(protocol_json)
+    return d
+
+
+def _report_probes(env: dict[str, Path], report: bytes) -> Path:
+    p = env["bad"] / "probes"
+    shutil.copytree(env["probes"], p)
+    (p / "report.json").write_bytes(report)
+    return p
+
+
+OTHER_CASES: dict[str, tuple[Callable[[dict[str, Path]], list[str]], list[str]]] = {
+    "protocol path is a file": (lambda env: ["protocol", "stats", "--protocol", str(_raw_file(env, "p.json", b"{}"))],
+                                ["is a file, not a protocol directory"]),
+    "protocol.json not UTF-8": (lambda env: ["protocol", "stats", "--protocol", str(_protocol_dir(env, b"\xfe{}"))],
+                                ["protocol.json: not UTF-8 text", "0xfe"]),
+    "protocol.json 100k deep": (lambda env: ["protocol", "stats", "--protocol", str(_protocol_dir(env, DEEP))],
+                                ["nested too deep (100,000 levels"]),
+    "probes train on a file as protocol": (
+        lambda env: ["probes", "train", "--protocol", str(_raw_file(env, "p.json", b"{}")), "--out", str(env["bad"] / "o")],
+        ["is a file, not a protocol directory"]),
+    "report.json not UTF-8": (lambda env: ["probes", "report", "--probes", str(_report_probes(env, b"\xff"))],
+                              ["validation report is not UTF-8"]),
+    "report.json a list": (lambda env: ["probes", "report", "--probes", str(_report_probes(env, b"[]"))],
+                           ["must hold a JSON object; got list"]),
+    "decompose --file not UTF-8": (lambda env: ["decompose", "--file", str(_raw_file(env, "q.txt", b"a ch\xe4ir"))],
+                                   ["is not UTF-8 text", "0xe4"]),
+}
+
+
+@pytest.mark.parametrize("case", list(OTHER_CASES))
+def test_other_unreadable_files_are_refused(env: dict[str, Path], case: str) -> None:
+    args, words = OTHER_CASES[case]
+    cli = args(env)
+    before = _snapshot(env)
+    _assert_refused(_run(cli), words)
+    assert _snapshot(env) == before
+
+
 # ---------------------------------------------------------------------------------------------- frame import json
 def _good_doc() -> dict[str, Any]:
     return {"scenes": [{"scene_id": "flat", "objects": [

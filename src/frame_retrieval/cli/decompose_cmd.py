@@ -64,7 +64,12 @@ def register(app: typer.Typer) -> None:
                 else:
                     if not file.is_file():
                         fail(f"--file {str(file)!r} does not exist or is not a file.")
-                    lines = file.read_text(encoding="utf-8").splitlines()
+                    try:
+                        lines = file.read_bytes().decode("utf-8").splitlines()
+                    except UnicodeDecodeError as exc:
+                        from frame_retrieval.limits import describe_unicode_error
+
+                        fail(f"--file {str(file)!r} is not UTF-8 text ({describe_unicode_error(exc)}); save it as UTF-8.")
                 texts = [ln.strip() for ln in lines if ln.strip()]
             else:
                 texts = [query or ""]

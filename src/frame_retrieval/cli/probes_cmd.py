@@ -72,7 +72,10 @@ def report(
 
     if not (probes / "manifest.json").is_file():
         fail(f"{probes} is not a probe directory (no manifest.json). Train probes with: frame probes train ...")
-    rep = ProbeSet.load_report(probes)
+    try:
+        rep = ProbeSet.load_report(probes)
+    except ValueError as e:  # ProbeFormatError: an unreadable report.json
+        fail(str(e))
     if rep is None:
         fail(f"{probes} has no {REPORT_FILE}; it is written by `frame probes train` (retrain to get it).")
     if as_json:

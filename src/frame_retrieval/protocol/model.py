@@ -15,6 +15,7 @@ See docs/protocol.md for every field. Files are written atomically and byte-dete
 
 from __future__ import annotations
 
+import io
 import json
 import logging
 from collections.abc import Iterator
@@ -229,6 +230,11 @@ class Protocol:
         """Load a protocol directory; raises :class:`ProtocolError` naming the file and what is wrong."""
         d = Path(directory)
         hint = "Build one with: frame protocol build --world WORLD_DIR --out DIR"
+        if d.exists() and not d.is_dir():
+            raise ProtocolError(
+                f"{str(d)!r} is a file, not a protocol directory (a folder holding {', '.join(PROTOCOL_FILES)}). "
+                f"Point at the folder given to `frame protocol build --out`. {hint}"
+            )
         if not d.is_dir():
             raise ProtocolError(f"Protocol directory {str(d)!r} does not exist. {hint}")
         missing = [f for f in PROTOCOL_FILES if not (d / f).is_file()]
@@ -275,7 +281,7 @@ class Protocol:
         qids = {q.query_id for forms in queries.values() for q in forms}
         scene_split = {s: sp for sp, ids in meta["splits"].items() for s in ids}
         pairs: list[Pair] = []
-        with open(d / "pairs.jsonl", encoding="utf-8") as fh:
+        with io.StringIO(_read_text(d / "pairs.jsonl")) as fh:
             for lineno, line in enumerate(fh, 1):
                 if not line.strip():
                     continue
@@ -286,6 +292,8 @@ class Protocol:
                     raise ProtocolError(
                         f"{where}: not valid JSON ({e.msg}). The file is corrupt; rebuild it."
                     ) from None
+                except RecursionError:
+                    raise ProtocolError(f"{where}: nested too deep to be a pair. The file is corrupt; rebuild it.") from None
                 except (KeyError, TypeError, AttributeError) as e:
                     raise ProtocolError(f"{where}: missing or malformed field ({e}). Rebuild the protocol.") from None
                 if p.split not in SPLITS:
@@ -326,10 +334,27 @@ def _read_document(path: Path, fields: tuple[str, ...]) -> dict[str, Any]:
     return doc
 
 
-def _read_json(path: Path) -> Any:
+def _read_text(path: Path) -> str:
+    """The UTF-8 text of a protocol file, or a :class:`ProtocolError` saying why it cannot be read."""
+    from frame_retrieval.limits import describe_unicode_error
+
     try:
-        with open(path, encoding="utf-8") as fh:
-            return json.load(fh)
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ProtocolError(f"{path}: not UTF-8 text ({describe_unicode_error(e)}). The file is corrupt; rebuild it.") from None
+    except IsADirectoryError:
+        raise ProtocolError(f"{path}: is a folder, not a file. Remove it and rebuild the protocol.") from None
+
+
+def _read_json(path: Path) -> Any:
+    from frame_retrieval.limits import InputLimitError, check_json_depth
+
+    text = _read_text(path)
+    try:
+        check_json_depth(text, str(path), cli=False)
+        return json.loads(text)
+    except InputLimitError as e:
+        raise ProtocolError(f"{e} The file is corrupt; rebuild it.") from None
     except json.JSONDecodeError as e:
         raise ProtocolError(
             f"{path}: not valid JSON (line {e.lineno}, column {e.colno}: {e.msg}). The file is corrupt; rebuild it."
