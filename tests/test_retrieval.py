@@ -146,3 +146,28 @@ def test_cli_query_with_oracle_backend(tmp_path: Path) -> None:
     assert r.exit_code == 0 and "o" in r.stdout and "cat_chair=" in r.stdout
     r = CliRunner().invoke(app, [*args.copy()[:-1], "nope", "fabric_chair", "--backend", "oracle"])
     assert r.exit_code != 0
+
+
+def test_carry_note_shows_an_unknown_target_beside_a_non_empty_ranking() -> None:
+    from frame_retrieval.queries import get_decomposer
+    from frame_retrieval.queries.lexicon import NOTE_TARGET_UNKNOWN
+    from frame_retrieval.retrieval import carry_note
+
+    cols = ["cat_chair", "mat_ceramic"]
+    s = np.array([[0.1, 0.9], [0.9, 0.2]], dtype=np.float32)
+    vase = get_decomposer("lexicon").decompose("a ceramic vase")
+    answer = carry_note(answer_from_scores(s, cols, ["o0", "o1"], vase), vase)
+    assert [r.object_id for r in answer.ranked] == ["o0", "o1"]  # ranked by ceramic alone
+    assert answer.note.startswith(NOTE_TARGET_UNKNOWN) and "vase" in answer.note
+    chair = get_decomposer("lexicon").decompose("a wooden chair")
+    plain = answer_from_scores(s, cols, ["o0", "o1"], chair)
+    assert carry_note(plain, chair).note == plain.note  # nothing to add to a normal answer
+
+
+def test_carry_note_explains_an_empty_answer() -> None:
+    from frame_retrieval.retrieval import carry_note
+
+    d = type("Dec", (), {"weights": {}, "exclusions": {}, "note": "nothing matched the vocabulary"})()
+    answer = carry_note(answer_from_scores(S, COLS, IDS, d), d)
+    assert answer.ranked == [] and answer.note.startswith(NOTE_NOTHING_RECOGNISED)
+    assert "nothing matched the vocabulary" in answer.note

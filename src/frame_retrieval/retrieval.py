@@ -278,6 +278,26 @@ def format_answer(answer: Answer, scene: Scene | None = None, caption_width: int
     return "\n".join(lines)
 
 
+def carry_note(answer: Answer, decomposition: DecompositionLike) -> Answer:
+    """Carry the decomposition's note into ``answer`` where the user must see it.
+
+    Into an empty answer (why nothing ranks), and into any answer when the decomposer says the object asked for is
+    not in the vocabulary (the ranking then reads only the query's other attributes, e.g. "a ceramic vase").
+    """
+    from dataclasses import replace
+
+    from frame_retrieval.queries.lexicon import NOTE_TARGET_UNKNOWN
+
+    note = str(getattr(decomposition, "note", "") or "")
+    if not note or note in answer.note:
+        return answer
+    if not answer.ranked:
+        return replace(answer, note=f"{answer.note} ({note})" if answer.note else note)
+    if note.startswith(NOTE_TARGET_UNKNOWN):
+        return replace(answer, note=f"{note}; {answer.note}" if answer.note else note)
+    return answer
+
+
 def query_memory(
     memory: str | Any,
     probes_dir: str | Any,
@@ -304,9 +324,7 @@ def query_memory(
     scene = MemoryStore(memory).load(scene_id)
     decomposition = decomposer.decompose(text)
     answer = retrieve(scene, probes, decomposition, top_k=top_k, lazy=lazy)
-    note = getattr(decomposition, "note", "")
-    if note and not answer.ranked and note not in answer.note:
-        answer = Answer(ranked=[], dropped=answer.dropped, note=f"{answer.note} ({note})", scene_id=answer.scene_id)
+    answer = carry_note(answer, decomposition)
     to_json = getattr(decomposition, "to_json", None)
     dec = (
         to_json()

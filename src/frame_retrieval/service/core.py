@@ -262,19 +262,16 @@ class FrameService:
     ) -> tuple[Answer, Decomposition]:
         """Decompose ``query`` and rank ``scene_id``'s objects: the same answer as :func:`frame_retrieval.retrieval.retrieve`.
 
-        The decomposition's note is carried into an empty answer's note (as ``frame query`` does).
+        The decomposition's note is carried as ``frame query`` does (:func:`~frame_retrieval.retrieval.carry_note`).
         """
-        from frame_retrieval.retrieval import retrieve
+        from frame_retrieval.retrieval import carry_note, retrieve
 
         if top_k is not None and (isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1):
             raise RequestFieldError("top_k", f"top_k must be a positive integer; got {top_k!r}.")
         scene = self.scene(scene_id)
         decomposition = self.decompose(query, backend)
         answer = retrieve(scene, self.probes, decomposition, top_k=top_k)
-        note = decomposition.note
-        if note and not answer.ranked and note not in answer.note:
-            answer = Answer(ranked=[], dropped=answer.dropped, note=f"{answer.note} ({note})", scene_id=answer.scene_id)
-        return answer, decomposition
+        return carry_note(answer, decomposition), decomposition
 
     def query(self, scene_id: str, query: str, top_k: int | None = 5, backend: str | None = None) -> dict[str, Any]:
         """``POST /query``: :meth:`Answer.to_json` plus ``"query"``, ``"top_k"`` and ``"decomposition"``."""
