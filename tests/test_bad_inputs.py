@@ -323,6 +323,15 @@ def _report_probes(env: dict[str, Path], report: bytes) -> Path:
     return p
 
 
+def _hssd(env: dict[str, Path], captions: bytes, scene: bytes) -> list[str]:
+    scenes = env["bad"] / "scenes"
+    scenes.mkdir()
+    (scenes / "101.json").write_bytes(scene)
+    caps = _raw_file(env, "captions.json", captions)
+    return ["import", "hssd-mini", "--scenes", str(scenes), "--captions", str(caps), "--out", str(env["mem"]),
+            "--force", "--text-encoder", ENC]
+
+
 OTHER_CASES: dict[str, tuple[Callable[[dict[str, Path]], list[str]], list[str]]] = {
     "protocol path is a file": (lambda env: ["protocol", "stats", "--protocol", str(_raw_file(env, "p.json", b"{}"))],
                                 ["is a file, not a protocol directory"]),
@@ -337,6 +346,9 @@ OTHER_CASES: dict[str, tuple[Callable[[dict[str, Path]], list[str]], list[str]]]
                               ["validation report is not UTF-8"]),
     "report.json a list": (lambda env: ["probes", "report", "--probes", str(_report_probes(env, b"[]"))],
                            ["must hold a JSON object; got list"]),
+    "hssd-mini captions not UTF-8": (lambda env: _hssd(env, b'{"a": "ch\xe4ir"}', b'{"detections": []}'),
+                                     ["captions file is not UTF-8"]),
+    "hssd-mini scene 100k deep": (lambda env: _hssd(env, b"{}", DEEP), ["hssd-mini scene file", "nested too deep"]),
     "decompose --file not UTF-8": (lambda env: ["decompose", "--file", str(_raw_file(env, "q.txt", b"a ch\xe4ir"))],
                                    ["is not UTF-8 text", "0xe4"]),
 }

@@ -18,7 +18,6 @@ Each house becomes one text-only scene memory. What comes from where (docs/real-
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import re
@@ -232,10 +231,9 @@ def read_scene_file(path: Path, captions: Mapping[str, str], part_captions: bool
     Returns:
         (scene, structure detections dropped, caption sources ``{"exact"|"part_base"|"missing": n}``).
     """
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"Cannot read hssd-mini scene {path}: {exc}. Pass the hssd-mini 'scenes' folder.") from exc
+    from frame_retrieval.importers.plain_json import read_json_file
+
+    data = read_json_file(path, "hssd-mini scene file", fix="pass the hssd-mini 'scenes' folder (UTF-8 JSON files)")
     if not isinstance(data, dict) or not isinstance(data.get("detections"), list):
         raise ValueError(f"{path} is not an hssd-mini scene file (no 'detections' list).")
     scene_id = str(data.get("scene_id") or Path(path).stem)
@@ -260,10 +258,9 @@ def read_scene_file(path: Path, captions: Mapping[str, str], part_captions: bool
 
 def load_captions(captions_file: Path) -> dict[str, str]:
     """The captions file: one JSON object asset key -> sentence."""
-    try:
-        captions = json.loads(Path(captions_file).read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"Cannot read captions file {captions_file}: {exc}. Pass hssd-mini/asset_captions.json.") from exc
+    from frame_retrieval.importers.plain_json import read_json_file
+
+    captions = read_json_file(captions_file, "captions file", fix="pass hssd-mini/asset_captions.json")
     if not isinstance(captions, dict):
         raise ValueError(f"{captions_file} must hold one JSON object mapping asset key -> caption.")
     return {str(k): str(v) for k, v in captions.items() if isinstance(v, str)}
