@@ -712,6 +712,24 @@ def test_chunked_body_over_the_limit_is_413(client: Any) -> None:
     assert r.status_code == 413 and "more than 65,536 bytes" in r.json()["detail"]
 
 
+def test_valid_unicode_still_passes(client: Any) -> None:
+    """No false alarms: a surrogate pair (an emoji) and non-ASCII UTF-8 are text, and are answered."""
+    for body in (b'{"query": "a \\ud83d\\ude00 wooden table"}', '{"query": "une table en bois ü"}'.encode()):
+        r = client.post("/decompose", content=body, headers={"content-type": "application/json"})
+        assert r.status_code == 200 and r.json()["weights"], r.text
+
+
+def test_limits_passed_to_create_app(base: Path) -> None:
+    pytest.importorskip("fastapi")
+    from fastapi.testclient import TestClient
+
+    from frame_retrieval.service import create_app
+
+    app = create_app(base / "mem", base / "probes", limits=InputLimits(max_json_depth=2))
+    r = TestClient(app).post("/decompose", content=b'{"query": "x", "extra": [[1]]}')
+    assert r.status_code == 400 and "nested 3 levels deep; the limit is 2" in r.json()["detail"]
+
+
 def test_body_limit_follows_the_app_state(base: Path) -> None:
     pytest.importorskip("fastapi")
     from fastapi.testclient import TestClient

@@ -32,6 +32,8 @@ from frame_retrieval.service.server import DEFAULT_HOST, DEFAULT_PORT, exposure_
 if TYPE_CHECKING:
     from fastapi import FastAPI
 
+    from frame_retrieval.limits import InputLimits
+
 INSTALL_HINT = install_hint("service")
 
 
@@ -49,6 +51,7 @@ def create_app(
     *,
     llm_config: Mapping[str, Any] | None = None,
     write_caches: bool = False,
+    limits: InputLimits | None = None,
 ) -> FastAPI:
     """Load the memory and probes once and return the FastAPI app (see :mod:`frame_retrieval.service.app`).
 
@@ -58,6 +61,8 @@ def create_app(
         decomposer: default backend for requests that name none: ``"lexicon"`` | ``"llm"`` | ``"oracle"``.
         llm_config: keyword arguments for the llm backend (``base_url``, ``model``, ``timeout_s``, ``cache_dir``).
         write_caches: also save the scenes whose cache had to be computed back to the memory (default: RAM only).
+        limits: request body size and JSON depth limits (default :meth:`InputLimits.from_env`, i.e. the
+            ``FRAME_MAX_BODY_BYTES`` / ``FRAME_MAX_JSON_DEPTH`` variables); kept in ``app.state.input_limits``.
 
     Raises:
         ImportError: fastapi/pydantic/uvicorn missing (with the install hint).
@@ -66,7 +71,8 @@ def create_app(
     require_service_dependencies()
     from frame_retrieval.service.app import create_app as _create_app
 
-    return _create_app(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches)
+    return _create_app(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches,
+                       limits=limits)
 
 
 def serve(
