@@ -25,7 +25,7 @@ import pytest
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
-from frame_retrieval.limits import InputLimitError, InputLimits, json_depth
+from frame_retrieval.limits import InputLimits, LimitSettingError, json_depth
 from frame_retrieval.memory.model import ObjectNode, Room, Scene
 from frame_retrieval.memory.store import MemoryStore
 from frame_retrieval.probes import ProbeSet
@@ -441,6 +441,14 @@ def test_bad_limit_variable_is_refused(env: dict[str, Path]) -> None:
     assert _snapshot(env) == before
 
 
+def test_bad_limit_variable_on_a_command_that_reads_stored_files(env: dict[str, Path]) -> None:
+    before = _snapshot(env)
+    r = _run(["probes", "cache", "--memory", str(env["mem"]), "--probes", str(env["probes"])],
+             env_vars={"FRAME_MAX_JSON_DEPTH": "0"})
+    _assert_refused(r, ["FRAME_MAX_JSON_DEPTH='0'", "positive integer", "unset it"])
+    assert _snapshot(env) == before
+
+
 # ---------------------------------------------------------------------------------------------- conceptgraphs
 def _reduce(func: Any, *args: Any) -> Any:
     """An object that pickles as ``func(*args)`` (a REDUCE opcode)."""
@@ -749,9 +757,9 @@ def test_limits_defaults_environment_and_overrides() -> None:
         1_000_000_000, 10_000_000, 2_000_000_000, 64, 65_536)
     e = InputLimits.from_env({"FRAME_MAX_ELEMENTS": "1_000", "FRAME_MAX_JSON_DEPTH": "8"}, max_json_depth=9)
     assert e.max_elements == 1000 and e.max_json_depth == 9
-    with pytest.raises(InputLimitError, match="FRAME_MAX_BODY_BYTES='-1'"):
+    with pytest.raises(LimitSettingError, match="FRAME_MAX_BODY_BYTES='-1'"):
         InputLimits.from_env({"FRAME_MAX_BODY_BYTES": "-1"})
-    with pytest.raises(InputLimitError, match="--max-elements"):
+    with pytest.raises(LimitSettingError, match="--max-elements"):
         InputLimits(max_elements=0)
 
 

@@ -44,7 +44,11 @@ LIMITS: dict[str, tuple[str, str, int, str]] = {
 
 
 class InputLimitError(ValueError):
-    """An input exceeds one of the :class:`InputLimits` (or a limit is set to a bad value); the message says which."""
+    """An input exceeds one of the :class:`InputLimits`; the message names the limit and how to raise it."""
+
+
+class LimitSettingError(ValueError):
+    """A limit is set to a bad value (a ``FRAME_MAX_*`` variable or a ``--max-*`` option); the message names it."""
 
 
 def how_to_raise(name: str) -> str:
@@ -68,7 +72,7 @@ class InputLimits:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 env, opt, default, _ = LIMITS[f.name]
-                raise InputLimitError(
+                raise LimitSettingError(
                     f"{opt} (or {env}) must be a positive integer; got {v!r}. The default is {default}."
                 )
 
@@ -77,7 +81,7 @@ class InputLimits:
         """The defaults, overridden by ``FRAME_MAX_*`` environment variables, overridden by non-None ``overrides``.
 
         Raises:
-            InputLimitError: a variable or override is not a positive integer (the message names it).
+            LimitSettingError: a variable or override is not a positive integer (the message names it).
         """
         env = os.environ if env is None else env
         values: dict[str, int] = {}
@@ -86,7 +90,7 @@ class InputLimits:
             if raw is not None and raw.strip():
                 text = raw.strip().replace("_", "")
                 if not re.fullmatch(r"[0-9]+", text) or int(text) < 1:
-                    raise InputLimitError(
+                    raise LimitSettingError(
                         f"The environment variable {var}={raw!r} must be a positive integer ({LIMITS[name][3]}); "
                         f"unset it to use the default {default}."
                     )
@@ -179,6 +183,7 @@ __all__ = [
     "LIMITS",
     "InputLimitError",
     "InputLimits",
+    "LimitSettingError",
     "check_json_depth",
     "describe_unicode_error",
     "first_lone_surrogate",

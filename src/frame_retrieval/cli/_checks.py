@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from frame_retrieval.cli.common import fail
-from frame_retrieval.limits import InputLimitError, InputLimits
+from frame_retrieval.limits import InputLimits, LimitSettingError
 
 
 def out_dir_problem(path: Path, option: str = "--out") -> str | None:
@@ -63,7 +63,7 @@ def limits_from_options(**options: Any) -> InputLimits:
     """:meth:`InputLimits.from_env` with the non-None CLI options on top; a bad value ends the command."""
     try:
         return InputLimits.from_env(**options)
-    except InputLimitError as exc:
+    except LimitSettingError as exc:
         fail(str(exc))
 
 
