@@ -481,7 +481,7 @@ def test_missing_package_gives_install_hint(tiny_st_dir: Path, tmp_path: Path, m
     copy = tmp_path / "copy-of-tiny"
     shutil.copytree(tiny_st_dir, copy)  # a folder not loaded yet, so the import is attempted
     monkeypatch.setitem(sys.modules, "sentence_transformers", None)  # makes `import sentence_transformers` fail
-    with pytest.raises(ImportError, match=r"Install it with: pip install 'frame-retrieval\[encoders\]'"):
+    with pytest.raises(ImportError, match=r"'sentence_transformers' is not installed.*pip install -e '\.\[encoders\]'"):
         SentenceTransformerEncoder(copy)
 
 
