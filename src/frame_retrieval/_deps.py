@@ -19,7 +19,7 @@ TORCH_VERSION = "2.13.0"
 TORCH_CPU_INDEX = "https://download.pytorch.org/whl/cpu"
 #: Extras that pull torch (and so need the CPU-torch step first).
 TORCH_EXTRAS = frozenset({"train", "encoders", "all", "test"})
-EXTRAS = ("train", "encoders", "bench", "service", "all", "test")
+EXTRAS = ("train", "encoders", "bench", "service", "postgres", "all", "test")
 
 
 def install_hint(extra: str) -> str:

@@ -1,0 +1,1160 @@
+"""The scene memory on a database engine: SQLite (a file, standard library) or PostgreSQL (a server, psycopg 3).
+
+One store API over both engines, chosen by the location (:func:`open_store`, :func:`create_store`):
+
+- ``postgresql://user@host:port/dbname[?schema=NAME]`` (or ``postgres://``): a PostgreSQL database; ``schema``
+  (default ``public``) lets several memories share one database. Needs the ``postgres`` extra (psycopg 3).
+- a path to a file (``memory.db``, ``*.sqlite``, ``*.sqlite3``, or any existing SQLite file), or a folder holding
+  ``memory.db``: an SQLite database in WAL mode.
+- a folder holding ``memory.json``: the JSON + safetensors folder (:class:`~frame_retrieval.memory.store.MemoryStore`),
+  kept as the portable, diffable export format.
+
+:class:`DbStore` has the methods of :class:`~frame_retrieval.memory.store.MemoryStore` (``scene_ids``, ``load``,
+``save``, ``save_many``, ``remove``, ``iter_scenes``, ``meta``, ``set_meta``, ``content_hash``, ``n_objects``,
+``len``/``in``) so callers can move over, plus what a database gives: every save, replace, remove, meta change and
+score-cache update is **one transaction** (all or nothing, also when the process is killed); several processes may
+write one memory at once (writers are serialised by a lock on the memory row; SQLite readers never block, PostgreSQL
+readers read one snapshot); a **version counter** per memory and per scene lets an in-process reader notice changes
+(:meth:`DbStore.version`, :meth:`DbStore.scene_version`). Scene ids are keys, never paths.
+
+Score caches (arrays ``cache.<probe hash>``) are stored as one row per object per probe set, the scores as a float32
+vector, so adding, changing or removing objects touches only their rows (:meth:`DbStore.update_cache`,
+:meth:`DbStore.add_objects`, :meth:`DbStore.remove_objects`). The schema, its version table and the migrations are
+documented in ``docs/formats.md`` ("Scene memory on a database").
+
+Everything a scene holds is validated on save with the folder store's rules (same errors); a loaded scene is checked
+for structure, shapes and dtypes; :meth:`DbStore.check` recomputes every stored digest. No pickle anywhere.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import sqlite3
+import time
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager, suppress
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qsl, urlencode, urlsplit, urlunsplit
+
+import numpy as np
+
+from frame_retrieval._wording import fix
+from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
+from frame_retrieval.memory.store import (
+    CACHE_META_KEY,
+    CACHE_PREFIX,
+    INDEX_NAME,
+    MEMORY_FORMAT,
+    MEMORY_VERSION,
+    SCENE_FORMAT,
+    SCENE_VERSION,
+    MemoryFormatError,
+    MemoryStore,
+    _content_hash,
+    _fail,
+    _jsonable,
+    _prepare,
+    _validate_scene_doc,
+)
+
+logger = logging.getLogger(__name__)
+
+#: The schema version this build writes and reads (``schema_version`` table; see :data:`MIGRATIONS`).
+SCHEMA_VERSION = 1
+#: The file name of the SQLite memory inside a folder (``create_store(folder)`` / ``open_store(folder)``).
+DB_NAME = "memory.db"
+SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+_SCHEMA_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,62}$")
+#: Seconds a writer waits for another writer's transaction before giving up (SQLite busy timeout, PostgreSQL lock).
+LOCK_TIMEOUT_S = 60.0
+
+# ------------------------------------------------------------------------------------------------------- schema
+# ``{blob}`` is BLOB on SQLite and BYTEA on PostgreSQL; ``{real}`` is REAL / DOUBLE PRECISION. JSON is stored as
+# canonical text (sorted keys), so both engines give back exactly what was saved.
+_SCHEMA_V1 = [
+    """CREATE TABLE memory (
+        id INTEGER PRIMARY KEY CHECK (id = 1),
+        format TEXT NOT NULL,
+        meta TEXT NOT NULL,
+        version BIGINT NOT NULL
+    )""",
+    """CREATE TABLE scenes (
+        scene_id TEXT PRIMARY KEY,
+        position BIGINT NOT NULL,
+        n_objects BIGINT NOT NULL,
+        meta TEXT NOT NULL,
+        version BIGINT NOT NULL,
+        content_sha256 TEXT NOT NULL,
+        full_sha256 TEXT NOT NULL
+    )""",
+    "CREATE INDEX scenes_position ON scenes (position)",
+    """CREATE TABLE objects (
+        scene_id TEXT NOT NULL REFERENCES scenes (scene_id) ON DELETE CASCADE,
+        row_index BIGINT NOT NULL,
+        object_id TEXT NOT NULL,
+        asset_id TEXT NOT NULL,
+        category TEXT NOT NULL,
+        labels TEXT NOT NULL,
+        cx {real} NOT NULL, cy {real} NOT NULL, cz {real} NOT NULL,
+        sx {real} NOT NULL, sy {real} NOT NULL, sz {real} NOT NULL,
+        room TEXT,
+        caption TEXT NOT NULL,
+        short_caption TEXT NOT NULL,
+        extra TEXT NOT NULL,
+        PRIMARY KEY (scene_id, row_index),
+        UNIQUE (scene_id, object_id)
+    )""",
+    """CREATE TABLE rooms (
+        scene_id TEXT NOT NULL REFERENCES scenes (scene_id) ON DELETE CASCADE,
+        position BIGINT NOT NULL,
+        room_id TEXT NOT NULL,
+        room_type TEXT NOT NULL,
+        PRIMARY KEY (scene_id, position)
+    )""",
+    """CREATE TABLE edges (
+        scene_id TEXT NOT NULL REFERENCES scenes (scene_id) ON DELETE CASCADE,
+        position BIGINT NOT NULL,
+        subject TEXT NOT NULL,
+        relation TEXT NOT NULL,
+        object TEXT NOT NULL,
+        PRIMARY KEY (scene_id, position)
+    )""",
+    """CREATE TABLE arrays (
+        scene_id TEXT NOT NULL REFERENCES scenes (scene_id) ON DELETE CASCADE,
+        name TEXT NOT NULL,
+        dtype TEXT NOT NULL,
+        n_rows BIGINT NOT NULL,
+        n_cols BIGINT NOT NULL,
+        layout TEXT NOT NULL CHECK (layout IN ('blob', 'rows')),
+        data {blob},
+        PRIMARY KEY (scene_id, name)
+    )""",
+    """CREATE TABLE score_rows (
+        scene_id TEXT NOT NULL,
+        name TEXT NOT NULL,
+        object_id TEXT NOT NULL,
+        scores {blob} NOT NULL,
+        PRIMARY KEY (scene_id, name, object_id),
+        FOREIGN KEY (scene_id, name) REFERENCES arrays (scene_id, name) ON DELETE CASCADE
+    )""",
+]
+
+#: Schema migrations, in order: (version, description, statements). Opening a memory applies the missing ones in one
+#: transaction and records each in ``schema_version``; a memory newer than this build is refused.
+MIGRATIONS: list[tuple[int, str, list[str]]] = [
+    (1, "scenes, objects, rooms, edges, arrays (float32 blobs), score caches (one float32 row per object)", _SCHEMA_V1),
+]
+
+
+def memory_content_hash(meta: Mapping[str, Any], per_scene: Mapping[str, str]) -> str:
+    """The memory content hash from the memory meta and ``scene_id -> scene hash``: the same formula as
+    :meth:`MemoryStore.content_hash`, so a folder and a database holding the same content give the same value."""
+    body = {"format": MEMORY_FORMAT, "version": MEMORY_VERSION, "meta": meta, "scenes": sorted(per_scene.items())}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, ensure_ascii=False).encode("utf-8")).hexdigest()
+
+
+def _canon(value: Any) -> str:
+    return json.dumps(value, sort_keys=True, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+class MemoryExistsError(MemoryFormatError):
+    """:meth:`DbStore.create` found a memory at the location already."""
+
+
+# ------------------------------------------------------------------------------------------------------- engines
+class _Engine:
+    """What differs between SQLite and PostgreSQL: connecting, parameter style, blobs, locking, vacuum."""
+
+    name = "?"
+    real = "REAL"
+    blob = "BLOB"
+
+    def connect(self) -> Any:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def sql(self, text: str) -> str:
+        return text
+
+    def begin_write(self, conn: Any) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def begin_read(self, conn: Any) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def has_table(self, conn: Any, table: str) -> bool:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def to_bytes(self, value: Any) -> bytes:
+        return bytes(value)
+
+    def describe(self) -> str:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class _SQLite(_Engine):
+    name = "sqlite"
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def connect(self) -> sqlite3.Connection:
+        conn = sqlite3.connect(str(self.path), timeout=LOCK_TIMEOUT_S, isolation_level=None, check_same_thread=False)
+        conn.execute(f"PRAGMA busy_timeout = {int(LOCK_TIMEOUT_S * 1000)}")
+        mode = conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+        if str(mode).lower() != "wal":
+            raise _fail(
+                str(self.path), "", f"SQLite could not switch to WAL mode (journal_mode is {mode!r})",
+                "put the memory on a local file system that supports shared memory (not a network share)",
+            )
+        conn.execute("PRAGMA synchronous = FULL")
+        conn.execute("PRAGMA foreign_keys = ON")
+        return conn
+
+    def begin_write(self, conn: Any) -> None:
+        conn.execute("BEGIN IMMEDIATE")  # takes the write lock now: writers queue, readers go on (WAL)
+
+    def begin_read(self, conn: Any) -> None:
+        conn.execute("BEGIN")  # a read transaction: one snapshot for all the SELECTs that follow
+
+    def has_table(self, conn: Any, table: str) -> bool:
+        row = conn.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", (table,)).fetchone()
+        return row is not None
+
+    def describe(self) -> str:
+        return str(self.path)
+
+
+class _Postgres(_Engine):
+    name = "postgresql"
+    real = "DOUBLE PRECISION"
+    blob = "BYTEA"
+
+    def __init__(self, url: str) -> None:
+        parts = urlsplit(url)
+        query = parse_qsl(parts.query, keep_blank_values=True)
+        schema = "public"
+        rest = []
+        for k, v in query:
+            if k == "schema":
+                schema = v
+            else:
+                rest.append((k, v))
+        if not _SCHEMA_RE.match(schema):
+            raise _fail(
+                url, "schema", f"{schema!r} is not a plain schema name",
+                "use letters, digits and '_' (starting with a letter or '_'), at most 63 characters",
+            )
+        self.schema = schema
+        self.url = url
+        self.conninfo = urlunsplit((parts.scheme, parts.netloc, parts.path, urlencode(rest), parts.fragment))
+
+    def connect(self) -> Any:
+        from frame_retrieval._deps import require
+
+        psycopg = require("psycopg", "postgres", "a scene memory on PostgreSQL")
+        try:
+            conn = psycopg.connect(self.conninfo, autocommit=True, connect_timeout=10)
+        except psycopg.OperationalError as e:
+            raise MemoryFormatError(
+                f"{self.describe()}: cannot connect to PostgreSQL ({str(e).strip().splitlines()[0]}). Fix: check "
+                "that the server runs and the URL names a host, port, user and database that exist "
+                "(postgresql://USER@HOST:PORT/DBNAME)"
+            ) from None
+        conn.execute(f'SET lock_timeout = {int(LOCK_TIMEOUT_S * 1000)}')
+        conn.execute(f'SET search_path TO "{self.schema}"')
+        return conn
+
+    def sql(self, text: str) -> str:
+        return text.replace("?", "%s")
+
+    def begin_write(self, conn: Any) -> None:
+        conn.execute("BEGIN ISOLATION LEVEL READ COMMITTED")
+
+    def begin_read(self, conn: Any) -> None:
+        conn.execute("BEGIN ISOLATION LEVEL REPEATABLE READ READ ONLY")  # one snapshot for every SELECT
+
+    def has_table(self, conn: Any, table: str) -> bool:
+        row = conn.execute(
+            "SELECT 1 FROM information_schema.tables WHERE table_schema = %s AND table_name = %s", (self.schema, table)
+        ).fetchone()
+        return row is not None
+
+    def describe(self) -> str:
+        parts = urlsplit(self.url)
+        host = parts.hostname or "localhost"
+        port = f":{parts.port}" if parts.port else ""
+        user = f"{parts.username}@" if parts.username else ""
+        return f"postgresql://{user}{host}{port}{parts.path}" + (f" (schema {self.schema})" if self.schema != "public" else "")
+
+
+def is_postgres_location(location: str | os.PathLike[str]) -> bool:
+    """True for a ``postgresql://`` / ``postgres://`` URL."""
+    return isinstance(location, str) and location.startswith(("postgresql://", "postgres://"))
+
+
+def _is_sqlite_file(path: Path) -> bool:
+    try:
+        with path.open("rb") as f:
+            return f.read(16) == _SQLITE_MAGIC
+    except OSError:
+        return False
+
+
+# ------------------------------------------------------------------------------------------------------- the store
+class DbStore:
+    """A scene memory in SQLite or PostgreSQL with the :class:`MemoryStore` API (see the module docstring).
+
+    Open with :meth:`open` / :func:`open_store`, make a new one with :meth:`create` / :func:`create_store`. One
+    connection per store object; open one store per process (a store is not shared across ``fork``). Use it as a
+    context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, engine: _Engine) -> None:
+        self._engine = engine
+        self._conn = engine.connect()
+        self.location = engine.describe()
+
+    # construction ---------------------------------------------------------------------------------------------
+    @staticmethod
+    def _engine_for(location: str | os.PathLike[str], *, creating: bool) -> _Engine:
+        if is_postgres_location(location):
+            return _Postgres(str(location))
+        path = Path(location)
+        if path.is_dir():
+            path = path / DB_NAME
+        elif not creating and path.exists() and not _is_sqlite_file(path):
+            raise _fail(
+                str(path), "", "is not an SQLite database (and not a memory folder)",
+                "point at a memory: an SQLite file, a folder holding memory.db or memory.json, or a postgresql:// URL",
+            )
+        elif creating and not path.exists() and path.suffix not in SQLITE_SUFFIXES:
+            path = path / DB_NAME
+        return _SQLite(path)
+
+    @classmethod
+    def open(cls, location: str | os.PathLike[str]) -> DbStore:
+        """Open an existing database memory (applies pending schema migrations)."""
+        engine = cls._engine_for(location, creating=False)
+        if isinstance(engine, _SQLite) and not engine.path.exists():
+            raise _fail(
+                str(engine.path), "", "no memory here: the file does not exist",
+                fix(
+                    f"check the path, or create one with create_store({str(location)!r})",
+                    "check the path; make a memory with `frame memory import FOLDER DEST` or export one",
+                ),
+            )
+        store = cls(engine)
+        try:
+            store._migrate(create=False)
+        except BaseException:
+            store.close()
+            raise
+        return store
+
+    @classmethod
+    def create(cls, location: str | os.PathLike[str], meta: Mapping[str, Any] | None = None) -> DbStore:
+        """Create an empty database memory at ``location`` (the schema tables and the memory row, one transaction).
+
+        Raises:
+            MemoryFormatError: a memory already exists there.
+        """
+        engine = cls._engine_for(location, creating=True)
+        meta_doc = _jsonable(dict(meta or {}), engine.describe(), "meta")
+        if isinstance(engine, _SQLite):
+            engine.path.parent.mkdir(parents=True, exist_ok=True)
+        store = cls(engine)
+        try:
+            store._migrate(create=True, meta=meta_doc)
+        except BaseException:
+            store.close()
+            raise
+        return store
+
+    def _migrate(self, *, create: bool, meta: dict[str, Any] | None = None) -> None:
+        eng, conn = self._engine, self._conn
+        if isinstance(eng, _Postgres) and create:
+            conn.execute(f'CREATE SCHEMA IF NOT EXISTS "{eng.schema}"')
+        with self._write() as cur:
+            has = eng.has_table(conn, "schema_version")
+            if not has and not create:
+                raise _fail(
+                    self.location, "", "holds no FRAME memory (no schema_version table)",
+                    "point at a memory made by create_store / `frame memory import`",
+                )
+            if has and create:
+                raise MemoryExistsError(
+                    f"{self.location}: a memory already exists here. Fix: "
+                    + fix(
+                        "open it with open_store(location), or choose another location",
+                        "choose another destination, or pass --force to replace it (--append to add to it)",
+                    )
+                )
+            if not has:
+                cur.execute(eng.sql(
+                    "CREATE TABLE schema_version (version INTEGER PRIMARY KEY, description TEXT NOT NULL, "
+                    "applied_at TEXT NOT NULL)"
+                ))
+                current = 0
+            else:
+                current = int(cur.execute("SELECT COALESCE(MAX(version), 0) FROM schema_version").fetchone()[0])
+            if current > SCHEMA_VERSION:
+                raise _fail(
+                    self.location, "schema_version", f"is {current}; this build reads schema version {SCHEMA_VERSION}",
+                    "upgrade frame-retrieval to open this memory",
+                )
+            for version, description, statements in MIGRATIONS:
+                if version <= current:
+                    continue
+                for stmt in statements:
+                    cur.execute(stmt.format(blob=eng.blob, real=eng.real))
+                cur.execute(
+                    eng.sql("INSERT INTO schema_version (version, description, applied_at) VALUES (?, ?, ?)"),
+                    (version, description, time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())),
+                )
+                logger.info("%s: applied schema migration %d (%s)", self.location, version, description)
+            if create:
+                cur.execute(
+                    eng.sql("INSERT INTO memory (id, format, meta, version) VALUES (1, ?, ?, 0)"),
+                    (MEMORY_FORMAT, _canon(meta or {})),
+                )
+
+    # transactions ---------------------------------------------------------------------------------------------
+    @contextmanager
+    def _write(self) -> Iterator[Any]:
+        """One write transaction; commits on success, rolls back on any error (also KeyboardInterrupt)."""
+        conn = self._conn
+        self._engine.begin_write(conn)
+        cur = conn.cursor()
+        try:
+            yield cur
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+        conn.execute("COMMIT")
+
+    @contextmanager
+    def _read(self) -> Iterator[Any]:
+        """One read transaction (one consistent snapshot)."""
+        conn = self._conn
+        self._engine.begin_read(conn)
+        cur = conn.cursor()
+        try:
+            yield cur
+        finally:
+            conn.execute("ROLLBACK")
+
+    def _q(self, cur: Any, sql: str, params: Sequence[Any] = ()) -> Any:
+        return cur.execute(self._engine.sql(sql), tuple(params))
+
+    def _bump(self, cur: Any) -> int:
+        """Lock the memory row (serialises writers) and return the memory's next version."""
+        row = self._q(cur, "SELECT version FROM memory WHERE id = 1" + (" FOR UPDATE" if self._engine.name == "postgresql" else "")).fetchone()
+        if row is None:
+            raise _fail(self.location, "memory", "the memory row is missing", "restore the memory from an export")
+        version = int(row[0]) + 1
+        self._q(cur, "UPDATE memory SET version = ? WHERE id = 1", (version,))
+        return version
+
+    def close(self) -> None:
+        """Close the connection (idempotent)."""
+        conn, self._conn = getattr(self, "_conn", None), None
+        if conn is not None:
+            conn.close()
+
+    def __enter__(self) -> DbStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        with suppress(Exception):
+            self.close()
+
+    @property
+    def engine(self) -> str:
+        """``"sqlite"`` or ``"postgresql"``."""
+        return self._engine.name
+
+    # reading --------------------------------------------------------------------------------------------------
+    @property
+    def meta(self) -> dict[str, Any]:
+        """The memory's free metadata (a copy; change it with :meth:`set_meta`)."""
+        with self._read() as cur:
+            return json.loads(self._q(cur, "SELECT meta FROM memory WHERE id = 1").fetchone()[0])
+
+    def version(self) -> int:
+        """The memory's version counter: +1 with every committed change (save, remove, meta, cache update)."""
+        with self._read() as cur:
+            return int(self._q(cur, "SELECT version FROM memory WHERE id = 1").fetchone()[0])
+
+    def scene_version(self, scene_id: str) -> int:
+        """The memory version at the scene's last change (grows monotonically, also across remove + re-save)."""
+        with self._read() as cur:
+            row = self._q(cur, "SELECT version FROM scenes WHERE scene_id = ?", (scene_id,)).fetchone()
+        if row is None:
+            self._missing(scene_id)
+        return int(row[0])
+
+    def scene_ids(self) -> list[str]:
+        """Scene ids in the order scenes were first saved."""
+        with self._read() as cur:
+            return [r[0] for r in self._q(cur, "SELECT scene_id FROM scenes ORDER BY position").fetchall()]
+
+    def scene_counts(self) -> list[tuple[str, int]]:
+        """(scene id, object count) for every scene, in order (one query)."""
+        with self._read() as cur:
+            rows = self._q(cur, "SELECT scene_id, n_objects FROM scenes ORDER BY position").fetchall()
+        return [(r[0], int(r[1])) for r in rows]
+
+    def n_objects(self, scene_id: str) -> int:
+        """Object count of a scene (no scene read)."""
+        with self._read() as cur:
+            row = self._q(cur, "SELECT n_objects FROM scenes WHERE scene_id = ?", (scene_id,)).fetchone()
+        if row is None:
+            self._missing(scene_id)
+        return int(row[0])
+
+    def __len__(self) -> int:
+        with self._read() as cur:
+            return int(self._q(cur, "SELECT COUNT(*) FROM scenes").fetchone()[0])
+
+    def __contains__(self, scene_id: object) -> bool:
+        if not isinstance(scene_id, str):
+            return False
+        with self._read() as cur:
+            return self._q(cur, "SELECT 1 FROM scenes WHERE scene_id = ?", (scene_id,)).fetchone() is not None
+
+    def _missing(self, scene_id: str) -> Any:
+        import difflib
+
+        ids = self.scene_ids()
+        close = difflib.get_close_matches(str(scene_id), ids, n=3)
+        hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        raise KeyError(
+            f"Memory {self.location!r} has no scene {scene_id!r}.{hint} It has {len(ids)} scene(s); "
+            + fix("see DbStore.scene_ids().", f"list them with `frame memory info {self.location}`.")
+        )
+
+    def load(self, scene_id: str) -> Scene:
+        """Load one scene from one consistent snapshot (never half of a concurrent save).
+
+        Raises:
+            KeyError: no such scene (close ids are suggested).
+            MemoryFormatError: the stored rows break the format (named, with the fix).
+        """
+        with self._read() as cur:
+            scene = self._load(cur, scene_id)
+        if scene is None:
+            self._missing(scene_id)
+        assert scene is not None
+        return scene
+
+    def load_with_version(self, scene_id: str) -> tuple[Scene, int]:
+        """The scene and its version, read in the same snapshot (for a reader that caches scenes)."""
+        with self._read() as cur:
+            scene = self._load(cur, scene_id)
+            row = self._q(cur, "SELECT version FROM scenes WHERE scene_id = ?", (scene_id,)).fetchone()
+        if scene is None or row is None:
+            self._missing(scene_id)
+        assert scene is not None
+        return scene, int(row[0])
+
+    def _load(self, cur: Any, scene_id: str) -> Scene | None:
+        eng = self._engine
+        src = f"{self.location} scene {scene_id!r}"
+        row = self._q(cur, "SELECT n_objects, meta FROM scenes WHERE scene_id = ?", (scene_id,)).fetchone()
+        if row is None:
+            return None
+        n = int(row[0])
+        meta = json.loads(row[1])
+        objects = []
+        for r in self._q(
+            cur,
+            "SELECT object_id, asset_id, category, labels, cx, cy, cz, sx, sy, sz, room, caption, short_caption, extra "
+            "FROM objects WHERE scene_id = ? ORDER BY row_index",
+            (scene_id,),
+        ).fetchall():
+            objects.append({
+                "object_id": r[0], "asset_id": r[1], "category": r[2], "labels": json.loads(r[3]),
+                "center": [float(r[4]), float(r[5]), float(r[6])], "size": [float(r[7]), float(r[8]), float(r[9])],
+                "room": r[10], "caption": r[11], "short_caption": r[12], "extra": json.loads(r[13]),
+            })
+        rooms = [
+            {"room_id": r[0], "room_type": r[1]}
+            for r in self._q(cur, "SELECT room_id, room_type FROM rooms WHERE scene_id = ? ORDER BY position", (scene_id,))
+        ]
+        edges = [
+            {"subject": r[0], "relation": r[1], "object": r[2]}
+            for r in self._q(
+                cur, "SELECT subject, relation, object FROM edges WHERE scene_id = ? ORDER BY position", (scene_id,)
+            )
+        ]
+        arrays: dict[str, np.ndarray] = {}
+        specs = self._q(
+            cur, "SELECT name, dtype, n_rows, n_cols, layout, data FROM arrays WHERE scene_id = ? ORDER BY name",
+            (scene_id,),
+        ).fetchall()
+        for name, dtype, n_rows, n_cols, layout, data in specs:
+            where = f"arrays[{name!r}]"
+            if dtype != "float32" or int(n_rows) != n:
+                raise _fail(src, where, f"is {dtype} [{n_rows}, {n_cols}] for a scene of {n} objects",
+                            "re-save the scene (every array is float32 [n_objects, d])")
+            n_cols = int(n_cols)
+            if layout == "blob":
+                buf = eng.to_bytes(data)
+            else:
+                parts = self._q(
+                    cur,
+                    "SELECT s.scores FROM score_rows s JOIN objects o ON o.scene_id = s.scene_id AND "
+                    "o.object_id = s.object_id WHERE s.scene_id = ? AND s.name = ? ORDER BY o.row_index",
+                    (scene_id, name),
+                ).fetchall()
+                if len(parts) != n:
+                    raise _fail(src, where, f"has score rows for {len(parts)} of the scene's {n} objects",
+                                "recompute the cache (DbStore.update_cache) or re-save the scene")
+                buf = b"".join(eng.to_bytes(p[0]) for p in parts)
+            if len(buf) != 4 * n * n_cols:
+                raise _fail(src, where, f"holds {len(buf)} bytes, not {4 * n * n_cols} (float32 [{n}, {n_cols}])",
+                            "re-save the scene")
+            arrays[name] = np.frombuffer(buf, dtype="<f4").reshape(n, n_cols).copy()
+        doc = {
+            "format": SCENE_FORMAT, "version": SCENE_VERSION, "scene_id": scene_id, "meta": meta, "rooms": rooms,
+            "objects": objects, "edges": edges,
+            "arrays": {k: {"shape": list(a.shape), "dtype": "float32"} for k, a in arrays.items()},
+            "arrays_sha256": "",
+        }
+        _validate_scene_doc(doc, src)
+        if len(objects) != n:
+            raise _fail(src, "n_objects", f"is {n} but {len(objects)} object rows are stored", "re-save the scene")
+        return Scene(
+            scene_id=scene_id,
+            objects=[
+                ObjectNode(
+                    object_id=o["object_id"], asset_id=o["asset_id"], category=o["category"], labels=dict(o["labels"]),
+                    center=tuple(o["center"]), size=tuple(o["size"]), room=o["room"], caption=o["caption"],
+                    short_caption=o["short_caption"], extra=o["extra"],
+                )
+                for o in objects
+            ],
+            arrays=arrays,
+            edges=[Edge(e["subject"], e["relation"], e["object"]) for e in edges],
+            rooms=[Room(r["room_id"], r["room_type"]) for r in rooms],
+            meta=meta,
+        )
+
+    def iter_scenes(self, progress: bool = False) -> Iterator[Scene]:
+        """Yield every scene in order; progress on stderr when ``progress``."""
+        from frame_retrieval._progress import progress_iter
+
+        for sid in progress_iter(self.scene_ids(), "reading scenes", "scene", enabled=progress):
+            yield self.load(sid)
+
+    def __iter__(self) -> Iterator[Scene]:
+        return self.iter_scenes()
+
+    def content_hash(self, *, include_caches: bool = False) -> str:
+        """Stable sha256 (hex) of the memory content, equal to :meth:`MemoryStore.content_hash` for the same content
+        (``include_caches=False``, the default). With ``include_caches=True`` every ``cache.*`` array and
+        ``meta["caches"]`` count too (a content hash, so it is equal for equal content on SQLite and PostgreSQL; the
+        folder store's variant hashes file bytes instead)."""
+        col = "full_sha256" if include_caches else "content_sha256"
+        with self._read() as cur:
+            meta = json.loads(self._q(cur, "SELECT meta FROM memory WHERE id = 1").fetchone()[0])
+            per = dict(self._q(cur, f"SELECT scene_id, {col} FROM scenes").fetchall())
+        return memory_content_hash(meta, per)
+
+    # writing --------------------------------------------------------------------------------------------------
+    def save(self, scene: Scene) -> None:
+        """Add or replace a scene, in one transaction.
+
+        Raises:
+            MemoryFormatError: the scene breaks the format; nothing is written and the stored version is untouched.
+        """
+        self.save_many([scene])
+
+    def save_many(
+        self,
+        scenes: Iterable[Scene],
+        progress: bool = False,
+        *,
+        replace_all: bool = False,
+        meta: Mapping[str, Any] | None = None,
+    ) -> int:
+        """Add or replace several scenes in **one** transaction: all of them are stored, or (on any error, a
+        validation error included, or a kill) none. With ``replace_all`` every other scene is removed in the same
+        transaction (a ``--force`` import that never leaves the memory empty); ``meta`` replaces the memory's meta
+        in it too. Returns the number of scenes saved."""
+        meta_doc = None if meta is None else _jsonable(dict(meta), self.location, "meta")
+        from frame_retrieval._progress import progress_iter
+
+        items: Iterable[Scene] = progress_iter(scenes, "saving scenes", "scene", enabled=progress)
+        written: set[str] = set()
+        with self._write() as cur:
+            version = self._bump(cur)
+            for scene in items:
+                sid = str(scene.scene_id) if isinstance(scene, Scene) else "?"
+                doc, _, _, arrays = _prepare(scene, f"scene {sid!r} (saving to {self.location})")
+                self._write_scene(cur, doc, arrays, version)
+                written.add(sid)
+            if replace_all:
+                for (old,) in self._q(cur, "SELECT scene_id FROM scenes").fetchall():
+                    if old not in written:
+                        self._delete_scene(cur, old)
+            if meta_doc is not None:
+                self._q(cur, "UPDATE memory SET meta = ? WHERE id = 1", (_canon(meta_doc),))
+        return len(written)
+
+    def _write_scene(self, cur: Any, doc: dict[str, Any], arrays: Mapping[str, np.ndarray], version: int) -> None:
+        sid = doc["scene_id"]
+        row = self._q(cur, "SELECT position FROM scenes WHERE scene_id = ?", (sid,)).fetchone()
+        if row is None:
+            position = int(self._q(cur, "SELECT COALESCE(MAX(position), -1) + 1 FROM scenes").fetchone()[0])
+        else:
+            position = int(row[0])
+            self._delete_scene(cur, sid)
+        content = _content_hash(doc, arrays, include_caches=False)
+        full = _content_hash(doc, arrays, include_caches=True)
+        self._q(
+            cur,
+            "INSERT INTO scenes (scene_id, position, n_objects, meta, version, content_sha256, full_sha256) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?)",
+            (sid, position, len(doc["objects"]), _canon(doc["meta"]), version, content, full),
+        )
+        self._insert_objects(cur, sid, doc["objects"], 0)
+        self._insert_rows(cur, "INSERT INTO rooms (scene_id, position, room_id, room_type) VALUES (?, ?, ?, ?)",
+                          [(sid, i, r["room_id"], r["room_type"]) for i, r in enumerate(doc["rooms"])])
+        self._insert_rows(
+            cur, "INSERT INTO edges (scene_id, position, subject, relation, object) VALUES (?, ?, ?, ?, ?)",
+            [(sid, i, e["subject"], e["relation"], e["object"]) for i, e in enumerate(doc["edges"])],
+        )
+        ids = [o["object_id"] for o in doc["objects"]]
+        for name, arr in arrays.items():
+            self._insert_array(cur, sid, name, arr, ids)
+
+    def _insert_rows(self, cur: Any, sql: str, rows: list[tuple[Any, ...]]) -> None:
+        if rows:
+            cur.executemany(self._engine.sql(sql), rows)
+
+    def _insert_objects(self, cur: Any, sid: str, objects: list[dict[str, Any]], start: int) -> None:
+        self._insert_rows(
+            cur,
+            "INSERT INTO objects (scene_id, row_index, object_id, asset_id, category, labels, cx, cy, cz, sx, sy, sz, "
+            "room, caption, short_caption, extra) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            [
+                (sid, start + i, o["object_id"], o["asset_id"], o["category"], _canon(o["labels"]), *map(float, o["center"]),
+                 *map(float, o["size"]), o["room"], o["caption"], o["short_caption"], _canon(o["extra"]))
+                for i, o in enumerate(objects)
+            ],
+        )
+
+    def _insert_array(self, cur: Any, sid: str, name: str, arr: np.ndarray, ids: list[str]) -> None:
+        a = np.ascontiguousarray(arr, dtype="<f4")
+        if name.startswith(CACHE_PREFIX):
+            self._q(cur, "INSERT INTO arrays (scene_id, name, dtype, n_rows, n_cols, layout, data) "
+                         "VALUES (?, ?, 'float32', ?, ?, 'rows', NULL)", (sid, name, a.shape[0], a.shape[1]))
+            self._insert_rows(cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
+                              [(sid, name, oid, a[i].tobytes()) for i, oid in enumerate(ids)])
+        else:
+            self._q(cur, "INSERT INTO arrays (scene_id, name, dtype, n_rows, n_cols, layout, data) "
+                         "VALUES (?, ?, 'float32', ?, ?, 'blob', ?)", (sid, name, a.shape[0], a.shape[1], a.tobytes()))
+
+    def _delete_scene(self, cur: Any, sid: str) -> None:
+        for table in ("score_rows", "arrays", "edges", "rooms", "objects", "scenes"):
+            self._q(cur, f"DELETE FROM {table} WHERE scene_id = ?", (sid,))
+
+    def remove(self, scene_id: str) -> None:
+        """Remove a scene and everything it holds, in one transaction."""
+        with self._write() as cur:
+            if self._q(cur, "SELECT 1 FROM scenes WHERE scene_id = ?", (scene_id,)).fetchone() is None:
+                missing = True
+            else:
+                missing = False
+                self._bump(cur)
+                self._delete_scene(cur, scene_id)
+        if missing:
+            self._missing(scene_id)
+
+    def set_meta(self, meta: Mapping[str, Any]) -> None:
+        """Replace the memory's free metadata (one transaction)."""
+        doc = _jsonable(dict(meta), self.location, "meta")
+        with self._write() as cur:
+            self._bump(cur)
+            self._q(cur, "UPDATE memory SET meta = ? WHERE id = 1", (_canon(doc),))
+
+    # incremental updates --------------------------------------------------------------------------------------
+    def _restamp(self, cur: Any, scene: Scene, version: int) -> None:
+        """Recompute the scene's digests and counters after an incremental change (inside the transaction)."""
+        doc, _, _, arrays = _prepare(scene, f"scene {scene.scene_id!r} (saving to {self.location})")
+        self._q(
+            cur,
+            "UPDATE scenes SET n_objects = ?, meta = ?, version = ?, content_sha256 = ?, full_sha256 = ? "
+            "WHERE scene_id = ?",
+            (scene.n_objects, _canon(doc["meta"]), version, _content_hash(doc, arrays, include_caches=False),
+             _content_hash(doc, arrays, include_caches=True), scene.scene_id),
+        )
+
+    def _load_for_update(self, cur: Any, scene_id: str) -> Scene:
+        scene = self._load(cur, scene_id)
+        if scene is None:
+            raise KeyError(f"Memory {self.location!r} has no scene {scene_id!r}; nothing was changed.")
+        return scene
+
+    def update_cache(
+        self,
+        scene_id: str,
+        name: str,
+        info: Mapping[str, Any],
+        scores: np.ndarray,
+        object_ids: Sequence[str] | None = None,
+    ) -> None:
+        """Store or update one probe score cache of a scene, in one transaction, touching only the given rows.
+
+        Args:
+            scene_id: the scene.
+            name: the cache array name, ``"cache.<probe hash>"``.
+            info: the cache description stored at ``scene.meta["caches"][name]`` (attributes, input, hash, ...).
+            scores: ``[len(object_ids), n_cols]`` float32 scores (rows in ``object_ids`` order).
+            object_ids: the objects whose rows to write (default: every object of the scene, in order). Rows of
+                other objects are kept; a new cache must cover every object.
+
+        Raises:
+            KeyError: no such scene or object. ValueError / MemoryFormatError: a wrong name or shape, non-finite
+            scores, or a new cache that does not cover every object. Nothing is changed then.
+        """
+        if not isinstance(name, str) or not name.startswith(CACHE_PREFIX):
+            raise ValueError(f"A score cache name starts with {CACHE_PREFIX!r} (got {name!r}); use 'cache.<probe hash>'.")
+        block = np.ascontiguousarray(np.asarray(scores), dtype="<f4")
+        with self._write() as cur:
+            version = self._bump(cur)
+            scene = self._load_for_update(cur, scene_id)
+            ids = list(object_ids) if object_ids is not None else scene.object_ids
+            if block.ndim != 2 or block.shape[0] != len(ids):
+                raise ValueError(f"Scores for cache {name!r} have shape {block.shape}; expected [{len(ids)}, n_cols].")
+            rows = [scene.index_of(oid) for oid in ids]
+            old = scene.arrays.get(name)
+            if old is None:
+                if len(set(rows)) != scene.n_objects:
+                    raise ValueError(
+                        f"Cache {name!r} is new in scene {scene_id!r}: give scores for all {scene.n_objects} objects "
+                        f"(got {len(set(rows))})."
+                    )
+                full = np.zeros((scene.n_objects, block.shape[1]), dtype=np.float32)
+            elif old.shape[1] != block.shape[1]:
+                raise ValueError(
+                    f"Cache {name!r} has {old.shape[1]} columns; the scores have {block.shape[1]}. A cache with other "
+                    "columns is a new cache: remove this one first (DbStore.remove_cache) or give all objects' rows."
+                )
+            else:
+                full = old.copy()
+            full[rows] = block
+            scene.arrays[name] = full
+            caches = dict(scene.meta.get(CACHE_META_KEY) or {})
+            caches[name] = dict(info)
+            scene.meta = {**scene.meta, CACHE_META_KEY: caches}
+            self._restamp(cur, scene, version)  # validates (finite, JSON-able info) before any row is written
+            if old is None:
+                self._insert_array(cur, scene_id, name, full, scene.object_ids)
+            else:
+                self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ? AND object_id = ?",
+                                  [(scene_id, name, oid) for oid in ids])
+                self._insert_rows(cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
+                                  [(scene_id, name, oid, block[i].tobytes()) for i, oid in enumerate(ids)])
+
+    def remove_cache(self, scene_id: str, name: str) -> None:
+        """Drop one score cache (its rows and its ``meta["caches"]`` entry), in one transaction."""
+        with self._write() as cur:
+            version = self._bump(cur)
+            scene = self._load_for_update(cur, scene_id)
+            if name not in scene.arrays:
+                raise KeyError(f"Scene {scene_id!r} has no cache {name!r} (it has: {sorted(scene.arrays)}).")
+            del scene.arrays[name]
+            caches = {k: v for k, v in (scene.meta.get(CACHE_META_KEY) or {}).items() if k != name}
+            scene.meta = {k: v for k, v in scene.meta.items() if k != CACHE_META_KEY}
+            if caches:
+                scene.meta[CACHE_META_KEY] = caches
+            self._restamp(cur, scene, version)
+            self._q(cur, "DELETE FROM arrays WHERE scene_id = ? AND name = ?", (scene_id, name))
+            self._q(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ?", (scene_id, name))
+
+    def add_objects(self, scene_id: str, nodes: Sequence[ObjectNode], rows: Mapping[str, np.ndarray]) -> range:
+        """Append objects to a stored scene (rules of :meth:`Scene.add_objects`: rows for every array, score caches
+        included), in one transaction: the new objects' rows and score rows are inserted, the embedding blobs
+        rewritten. Returns the new row indices."""
+        with self._write() as cur:
+            version = self._bump(cur)
+            scene = self._load_for_update(cur, scene_id)
+            new = scene.add_objects(nodes, rows)
+            self._restamp(cur, scene, version)
+            doc, _, _, arrays = _prepare(scene, f"scene {scene_id!r} (saving to {self.location})")
+            self._insert_objects(cur, scene_id, doc["objects"][new.start:], new.start)
+            added = scene.object_ids[new.start:]
+            for name, arr in arrays.items():
+                if name.startswith(CACHE_PREFIX):
+                    self._insert_rows(
+                        cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
+                        [(scene_id, name, oid, arr[new.start + i].tobytes()) for i, oid in enumerate(added)],
+                    )
+                    self._q(cur, "UPDATE arrays SET n_rows = ? WHERE scene_id = ? AND name = ?",
+                            (scene.n_objects, scene_id, name))
+                else:
+                    self._q(cur, "UPDATE arrays SET n_rows = ?, data = ? WHERE scene_id = ? AND name = ?",
+                            (scene.n_objects, np.ascontiguousarray(arr, dtype="<f4").tobytes(), scene_id, name))
+        return new
+
+    def remove_objects(self, scene_id: str, ids: Iterable[str]) -> np.ndarray:
+        """Remove objects from a stored scene (their rows, score rows and edges), in one transaction; returns the
+        old row indices kept (as :meth:`Scene.remove_objects`)."""
+        drop = list(dict.fromkeys(ids))
+        with self._write() as cur:
+            version = self._bump(cur)
+            scene = self._load_for_update(cur, scene_id)
+            kept = scene.remove_objects(drop)
+            self._restamp(cur, scene, version)
+            self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND object_id = ?",
+                              [(scene_id, oid) for oid in drop])
+            self._insert_rows(cur, "DELETE FROM objects WHERE scene_id = ? AND object_id = ?",
+                              [(scene_id, oid) for oid in drop])
+            # renumber the remaining objects (two steps: row_index is part of the primary key)
+            self._q(cur, "UPDATE objects SET row_index = -1 - row_index WHERE scene_id = ?", (scene_id,))
+            self._insert_rows(cur, "UPDATE objects SET row_index = ? WHERE scene_id = ? AND object_id = ?",
+                              [(i, scene_id, oid) for i, oid in enumerate(scene.object_ids)])
+            self._q(cur, "DELETE FROM edges WHERE scene_id = ?", (scene_id,))
+            self._insert_rows(
+                cur, "INSERT INTO edges (scene_id, position, subject, relation, object) VALUES (?, ?, ?, ?, ?)",
+                [(scene_id, i, e.subject, e.relation, e.object) for i, e in enumerate(scene.edges)],
+            )
+            for name, arr in scene.arrays.items():
+                if name.startswith(CACHE_PREFIX):
+                    self._q(cur, "UPDATE arrays SET n_rows = ? WHERE scene_id = ? AND name = ?",
+                            (scene.n_objects, scene_id, name))
+                else:
+                    self._q(cur, "UPDATE arrays SET n_rows = ?, data = ? WHERE scene_id = ? AND name = ?",
+                            (scene.n_objects, np.ascontiguousarray(arr, dtype="<f4").tobytes(), scene_id, name))
+        return kept
+
+    # maintenance ----------------------------------------------------------------------------------------------
+    def schema_version(self) -> int:
+        """The schema version recorded in the database."""
+        with self._read() as cur:
+            return int(cur.execute("SELECT COALESCE(MAX(version), 0) FROM schema_version").fetchone()[0])
+
+    def check(self) -> list[str]:
+        """Integrity check: the engine's own check (SQLite ``integrity_check``, foreign keys), the schema version,
+        rows that belong to no scene, and every scene loaded and its digests recomputed. Returns the problems found
+        (empty: intact)."""
+        problems: list[str] = []
+        eng = self._engine
+        if isinstance(eng, _SQLite):
+            res = [r[0] for r in self._conn.execute("PRAGMA integrity_check").fetchall()]
+            if res != ["ok"]:
+                problems += [f"SQLite integrity_check: {r}" for r in res[:20]]
+            fk = self._conn.execute("PRAGMA foreign_key_check").fetchall()
+            if fk:
+                problems.append(f"{len(fk)} row(s) break a foreign key (first: table {fk[0][0]})")
+        if self.schema_version() != SCHEMA_VERSION:
+            problems.append(f"schema version {self.schema_version()} (this build: {SCHEMA_VERSION})")
+        with self._read() as cur:
+            for table in ("objects", "rooms", "edges", "arrays"):
+                n = self._q(cur, f"SELECT COUNT(*) FROM {table} t WHERE NOT EXISTS "
+                                 "(SELECT 1 FROM scenes s WHERE s.scene_id = t.scene_id)").fetchone()[0]
+                if n:
+                    problems.append(f"{n} row(s) in {table} belong to no scene")
+            n = self._q(cur, "SELECT COUNT(*) FROM score_rows r WHERE NOT EXISTS (SELECT 1 FROM objects o WHERE "
+                             "o.scene_id = r.scene_id AND o.object_id = r.object_id)").fetchone()[0]
+            if n:
+                problems.append(f"{n} score row(s) belong to no object")
+            stored = {r[0]: (int(r[1]), r[2], r[3]) for r in self._q(
+                cur, "SELECT scene_id, n_objects, content_sha256, full_sha256 FROM scenes").fetchall()}
+        for sid in self.scene_ids():
+            try:
+                scene = self.load(sid)
+            except (ValueError, KeyError) as e:
+                problems.append(f"scene {sid!r}: {e}")
+                continue
+            n, content, full = stored.get(sid, (-1, "", ""))
+            doc, _, _, arrays = _prepare(scene, f"scene {sid!r}")
+            if scene.n_objects != n:
+                problems.append(f"scene {sid!r}: {scene.n_objects} objects stored, n_objects says {n}")
+            if _content_hash(doc, arrays, include_caches=False) != content:
+                problems.append(f"scene {sid!r}: content differs from its recorded content_sha256")
+            if _content_hash(doc, arrays, include_caches=True) != full:
+                problems.append(f"scene {sid!r}: content (with caches) differs from its recorded full_sha256")
+        return problems
+
+    def vacuum(self) -> None:
+        """Give free pages back and refresh the planner's statistics (SQLite ``VACUUM`` + WAL checkpoint,
+        PostgreSQL ``VACUUM ANALYZE`` of the memory's tables)."""
+        if isinstance(self._engine, _SQLite):
+            self._conn.execute("VACUUM")
+            self._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        else:
+            for table in ("memory", "scenes", "objects", "rooms", "edges", "arrays", "score_rows", "schema_version"):
+                self._conn.execute(f"VACUUM ANALYZE {table}")
+
+    def info(self) -> dict[str, Any]:
+        """One JSON-ready summary: engine, location, schema and memory versions, meta, counts, scenes."""
+        counts = self.scene_counts()
+        return {
+            "engine": self.engine,
+            "location": self.location,
+            "schema_version": self.schema_version(),
+            "version": self.version(),
+            "meta": self.meta,
+            "n_scenes": len(counts),
+            "n_objects": sum(n for _, n in counts),
+            "scenes": [{"scene_id": s, "n_objects": n} for s, n in counts],
+        }
+
+    def __repr__(self) -> str:
+        return f"DbStore({self.location!r}, engine={self.engine!r})"
+
+
+# ------------------------------------------------------------------------------------------------------- by location
+def open_store(location: str | os.PathLike[str]) -> DbStore | MemoryStore:
+    """Open the memory at ``location``: a ``postgresql://`` URL, an SQLite file, a folder holding ``memory.db``
+    (SQLite) or ``memory.json`` (the JSON + safetensors folder store). A folder holding both opens the database."""
+    if is_postgres_location(location):
+        return DbStore.open(location)
+    path = Path(location)
+    if path.is_dir() and not (path / DB_NAME).exists() and (path / INDEX_NAME).exists():
+        return MemoryStore(path)
+    if path.is_dir() and not (path / DB_NAME).exists():
+        raise _fail(
+            str(path), "", f"holds no memory (neither {DB_NAME} nor {INDEX_NAME})",
+            "point at a memory: an SQLite file, a folder made by `frame world build` / `frame import`, or a "
+            "postgresql:// URL",
+        )
+    return DbStore.open(path)
+
+
+def create_store(location: str | os.PathLike[str], meta: Mapping[str, Any] | None = None) -> DbStore:
+    """Create an empty database memory: PostgreSQL for a ``postgresql://`` URL, else an SQLite file (a path ending in
+    ``.db``/``.sqlite``/``.sqlite3``, or ``<folder>/memory.db`` for a folder or a path without such a suffix)."""
+    return DbStore.create(location, meta)
+
+
+def describe_store(store: DbStore | MemoryStore) -> dict[str, Any]:
+    """:meth:`DbStore.info` for either kind of store (a folder reports engine ``"folder"``)."""
+    if isinstance(store, DbStore):
+        return store.info()
+    rows = [{"scene_id": sid, "n_objects": store.n_objects(sid)} for sid in store.scene_ids()]
+    return {
+        "engine": "folder",
+        "location": str(store.root),
+        "meta": store.meta,
+        "n_scenes": len(rows),
+        "n_objects": sum(r["n_objects"] for r in rows),
+        "scenes": rows,
+    }
+
+
+def check_store(store: DbStore | MemoryStore) -> list[str]:
+    """The problems of a memory (empty: intact): :meth:`DbStore.check`, or for a folder every scene loaded (which
+    verifies each file against the digests recorded in the index)."""
+    if isinstance(store, DbStore):
+        return store.check()
+    problems = []
+    for sid in store.scene_ids():
+        try:
+            store.load(sid)
+        except (ValueError, OSError) as e:
+            problems.append(f"scene {sid!r}: {e}")
+    return problems
+
+
+def import_folder(
+    folder: str | os.PathLike[str],
+    dest: str | os.PathLike[str],
+    *,
+    append: bool = False,
+    force: bool = False,
+    progress: bool = False,
+) -> DbStore:
+    """Copy a JSON + safetensors memory folder into a database memory (also: the migration of an existing folder).
+
+    The scenes are read from the folder (each validated against its recorded digests) and written in **one**
+    transaction: the destination gets all of them or, on any error or a kill, none.
+
+    Args:
+        folder: a memory root (``memory.json`` + ``scenes/``).
+        dest: a ``postgresql://`` URL or an SQLite path (see :func:`create_store`).
+        append: add to (and replace same-id scenes of) an existing memory; its meta is kept.
+        force: replace an existing memory's scenes and meta (in one transaction: killed, it keeps the old memory).
+    Returns:
+        The open destination store.
+    """
+    src = MemoryStore(folder)
+    meta = src.meta
+    try:
+        store = DbStore.create(dest, meta)
+        created = True
+    except MemoryExistsError:
+        if not (append or force):
+            raise
+        store = DbStore.open(dest)
+        created = False
+    replace = force and not created
+    try:
+        store.save_many(src.iter_scenes(progress=progress), replace_all=replace, meta=meta if replace else None)
+    except BaseException:
+        store.close()
+        raise
+    return store
+
+
+def export_folder(
+    store: DbStore | MemoryStore, out: str | os.PathLike[str], *, progress: bool = False
+) -> Path:
+    """Write a memory as a JSON + safetensors folder (the portable format that :class:`MemoryStore` and old code
+    read). The folder is built beside ``out`` under a temporary name and renamed into place, so ``out`` holds a
+    complete export or nothing. ``out`` must not exist, or be an empty folder."""
+    import shutil
+    import tempfile
+
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise _fail(str(out), "", "exists and is not an empty folder",
+                    "choose a new folder for the export (nothing is overwritten)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        dest = MemoryStore.create(tmp, store.meta)
+        dest.save_many(store.iter_scenes(progress=progress))
+        if out.exists():
+            out.rmdir()
+        os.replace(tmp, out)
+        os.chmod(out, 0o777 & ~_umask())
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+__all__ = [
+    "DB_NAME",
+    "MIGRATIONS",
+    "SCHEMA_VERSION",
+    "DbStore",
+    "MemoryExistsError",
+    "check_store",
+    "create_store",
+    "describe_store",
+    "export_folder",
+    "import_folder",
+    "is_postgres_location",
+    "memory_content_hash",
+    "open_store",
+]
