@@ -510,3 +510,14 @@ def test_readme_python_example_runs_on_the_folders_it_names(
     assert out[1] == "weights: cat_chair=1, mat_wood=1, not mat_metal=0.8"
     assert out[2].split()[:3] == ["#", "object", "category"] and out[3].startswith("1.  house_000_o")
     assert out[-1].startswith("house_000_o") and "'cat_chair':" in out[-1]
+
+
+def test_bench_checks_the_plots_package_before_any_work(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import frame_retrieval.bench.harness as harness
+
+    ran: list[str] = []
+    monkeypatch.setattr(harness, "run_bench", lambda *a, **k: ran.append("run"))
+    _block_imports(monkeypatch, "matplotlib")
+    r = _invoke("bench", "--protocol", str(tmp_path / "proto"), "--out", str(tmp_path / "res"))
+    assert r.exit_code == 1 and "'matplotlib' is not installed" in r.output and "'.[bench]'" in r.output, r.output
+    assert ran == [] and not (tmp_path / "res").exists()

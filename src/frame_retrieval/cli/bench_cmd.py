@@ -89,6 +89,9 @@ def bench(
     if world is not None and protocol is not None:
         fail("Give either --world or --protocol, not both.")
     progress = progress_enabled()
+    from frame_retrieval._deps import require
+
+    require("matplotlib", "bench", "the report's plots")  # before minutes of fitting, not after
     try:
         names = parse_method_list(methods) if methods else None
     except (KeyError, ValueError) as exc:
