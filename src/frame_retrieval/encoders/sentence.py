@@ -156,7 +156,7 @@ class SentenceTransformerEncoder:
         parts: list[np.ndarray] = []
         from frame_retrieval._progress import Progress
 
-        with Progress(len(items), f"encode {self.name}", "text", enabled=progress_enabled(progress)) as bar:
+        with Progress(len(items), f"encode {self.name}", "text", enabled=progress_enabled(progress), leave=True) as bar:
             for start in range(0, len(items), chunk):
                 batch = items[start : start + chunk]
                 emb = self._model.encode(

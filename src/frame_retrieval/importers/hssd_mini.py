@@ -337,7 +337,7 @@ def import_hssd_mini(
         counts = LabelCounts()
         from frame_retrieval._progress import progress_iter
 
-        for path in progress_iter(files, "import hssd-mini: houses", "house", enabled=progress):
+        for path in progress_iter(files, "import hssd-mini: houses", "house", enabled=progress, leave=True):
             scene, skipped, how = read_scene_file(path, captions, part_captions)
             texts = [o.caption for o in scene.objects]
             emb = encoder.encode(texts, progress=progress) if texts else np.zeros((0, encoder.dim), np.float32)

@@ -419,7 +419,7 @@ def build_protocol(memory_root: str | Path, out: str | Path, seed: int = 0, **kw
         raise ProtocolError(f"Memory root {str(root)!r} holds no scenes.")
     infos = (
         SceneInfo.from_scene(sc)
-        for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(ids))
+        for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(ids), leave=True)
     )
     content_hash = store.content_hash() if hasattr(store, "content_hash") else None
     meta = dict(getattr(store, "meta", {}) or {})

@@ -425,7 +425,8 @@ def build_kfold_protocol(
 
     infos = [
         SceneInfo.from_scene(sc)
-        for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(store))
+        for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(store),
+                                 leave=True)
     ]
     kp = build_kfold_protocol_from_scenes(
         infos, folds, seed, memory_root=root, memory_hash=store.content_hash(), memory_meta=store.meta, **kwargs

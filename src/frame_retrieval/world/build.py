@@ -127,7 +127,7 @@ def asset_labels(asset: Asset) -> dict[str, bool]:
 def _bar(iterable: Any, progress: bool, desc: str, unit: str) -> Any:
     from frame_retrieval._progress import progress_iter
 
-    return progress_iter(iterable, desc, unit, enabled=progress)
+    return progress_iter(iterable, desc, unit, enabled=progress, leave=True)
 
 
 def _round3(v: tuple[float, float, float]) -> tuple[float, float, float]:
