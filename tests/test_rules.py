@@ -176,3 +176,15 @@ def test_rule_methods_reuse_the_siblings_probes(tmp_path: Path) -> None:
     assert r_geo.object_ids[:5] == top
     assert cal.rank(scene, "a table", "table").object_ids[:5] == top
     assert r_base.object_ids[0] in scene.object_ids
+
+
+def test_bench_defaults_report_every_rule_beside_the_papers() -> None:
+    from frame_retrieval.bench.harness import default_methods
+
+    have = {"text_encoder", "visual_text_encoder", "decomposer", "probes_dir"}
+    world = default_methods(have)
+    text = default_methods(have - {"visual_text_encoder"}, text_only=True)
+    for rule in RULE_METHODS:
+        assert {method_name(rule, "vis"), method_name(rule, "vt")} <= set(world)
+        assert method_name(rule, "t") in text and method_name(rule, "t") not in world
+    assert {"frame-vis", "frame-vt"} <= set(world) and "frame-t" in text
