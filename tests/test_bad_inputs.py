@@ -573,6 +573,22 @@ def test_a_genuine_map_still_imports_within_the_limits(env: dict[str, Path]) -> 
     assert MemoryStore.open(env["mem"]).scene_ids() == ["house_000", "house_001", "room0"]
 
 
+@pytest.mark.parametrize("protocol", range(pickle.HIGHEST_PROTOCOL + 1))
+def test_genuine_pickles_load_under_the_checked_unpickler(protocol: int) -> None:
+    """Every protocol, numpy arrays (also object arrays), sets, bytes, bytearrays; gzip with several members."""
+    from collections import OrderedDict
+
+    from frame_retrieval.importers import _restricted_pickle
+
+    data = {"a": np.arange(12.0).reshape(3, 4), "o": np.array([1, "x"], dtype=object), "s": {1, 2},
+            "f": frozenset([3]), "b": b"\x00\x01", "ba": bytearray(b"ab"), "od": OrderedDict(k=1), "t": (1, 2.5)}
+    raw = pickle.dumps(data, protocol=protocol)
+    for blob in (raw, gzip.compress(raw), gzip.compress(raw[:7]) + gzip.compress(raw[7:])):
+        got = _restricted_pickle.loads(blob)
+        assert np.array_equal(got["a"], data["a"]) and list(got["o"]) == [1, "x"]
+        assert {k: v for k, v in got.items() if k not in ("a", "o")} == {k: v for k, v in data.items() if k not in ("a", "o")}
+
+
 # ---------------------------------------------------------------------------------------------- CLI arguments
 def _serve(env: dict[str, Path], monkeypatch: pytest.MonkeyPatch, *extra: str) -> Any:
     import uvicorn

@@ -369,36 +369,35 @@ def read_limited(path: str | os.PathLike[str], limits: InputLimits | None = None
 
 def _read_stream(fh: Any, name: str, size: int, limits: InputLimits) -> bytes:
     cap = limits.max_input_bytes
-    if True:
-        head = fh.read(2)
-        fh.seek(0)
-        if head != _GZIP_MAGIC:
-            if size > cap:
-                raise PickleLimitError(str(limits.refuse("max_input_bytes", f"{name} is too large", size)))
-            return bytes(fh.read())
-        out = bytearray()
-        d = zlib.decompressobj(16 + zlib.MAX_WBITS)
+    head = fh.read(2)
+    fh.seek(0)
+    if head != _GZIP_MAGIC:
+        if size > cap:
+            raise PickleLimitError(str(limits.refuse("max_input_bytes", f"{name} is too large", size)))
+        return bytes(fh.read())
+    out = bytearray()
+    d = zlib.decompressobj(16 + zlib.MAX_WBITS)
+    pending = b""
+    while True:
+        chunk = d.unconsumed_tail or pending or fh.read(1 << 20)
         pending = b""
-        while True:
-            chunk = d.unconsumed_tail or pending or fh.read(1 << 20)
-            pending = b""
-            if not chunk:
-                if not d.eof:
-                    raise RestrictedUnpicklingError("not a readable gzip stream (it ends early); the file may be truncated")
+        if not chunk:
+            if not d.eof:
+                raise RestrictedUnpicklingError("not a readable gzip stream (it ends early); the file may be truncated")
+            break
+        try:
+            out += d.decompress(chunk, cap + 1 - len(out))  # never more than one byte past the limit
+        except zlib.error as exc:
+            raise RestrictedUnpicklingError(f"not a readable gzip stream ({exc}); the file may be corrupt") from None
+        if len(out) > cap:
+            raise PickleLimitError(str(limits.refuse(
+                "max_input_bytes", f"{name} expands to more than {cap:,} bytes when decompressed", len(out))))
+        if d.eof:  # another gzip member may follow (gzip files can be concatenated); other trailing bytes end it
+            rest = d.unused_data or fh.read(1 << 20)
+            if rest[:2] != _GZIP_MAGIC:
                 break
-            try:
-                out += d.decompress(chunk, cap + 1 - len(out))  # never more than one byte past the limit
-            except zlib.error as exc:
-                raise RestrictedUnpicklingError(f"not a readable gzip stream ({exc}); the file may be corrupt") from None
-            if len(out) > cap:
-                raise PickleLimitError(str(limits.refuse(
-                    "max_input_bytes", f"{name} expands to more than {cap:,} bytes when decompressed", len(out))))
-            if d.eof:  # another gzip member may follow (gzip files can be concatenated); other trailing bytes end it
-                rest = d.unused_data or fh.read(1 << 20)
-                if rest[:2] != _GZIP_MAGIC:
-                    break
-                d, pending = zlib.decompressobj(16 + zlib.MAX_WBITS), rest
-        return bytes(out)
+            d, pending = zlib.decompressobj(16 + zlib.MAX_WBITS), rest
+    return bytes(out)
 
 
 def _unpickle(
