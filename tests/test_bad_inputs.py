@@ -580,7 +580,7 @@ def test_genuine_pickles_load_under_the_checked_unpickler(protocol: int) -> None
 
     from frame_retrieval.importers import _restricted_pickle
 
-    data = {"a": np.arange(12.0).reshape(3, 4), "o": np.array([1, "x"], dtype=object), "s": {1, 2},
+    data: dict[str, Any] = {"a": np.arange(12.0).reshape(3, 4), "o": np.array([1, "x"], dtype=object), "s": {1, 2},
             "f": frozenset([3]), "b": b"\x00\x01", "ba": bytearray(b"ab"), "od": OrderedDict(k=1), "t": (1, 2.5)}
     raw = pickle.dumps(data, protocol=protocol)
     for blob in (raw, gzip.compress(raw), gzip.compress(raw[:7]) + gzip.compress(raw[7:])):
