@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from frame_retrieval.limits import InputLimitError, check_json_depth, describe_unicode_error
 from frame_retrieval._io import atomic_write_bytes
 from frame_retrieval._wording import fix
+from frame_retrieval.limits import InputLimitError, check_json_depth, describe_unicode_error
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
 from frame_retrieval.vocab import ATTRIBUTE_INDEX, check_attribute
 
@@ -150,6 +150,7 @@ def _jsonable(value: Any, source: str, where: str) -> Any:
 def _reject_constant(name: str) -> Any:
     raise ValueError(f"JSON constant {name} (NaN/Infinity are not allowed)")
 
+
 def _read_bytes(path: Path, what: str) -> bytes:
     """The bytes of a store file, or a :class:`MemoryFormatError` that says why it cannot be read."""
     try:
@@ -169,7 +170,6 @@ def _read_bytes(path: Path, what: str) -> bytes:
         raise _fail(str(path), "", f"the {what} cannot be read (permission denied)", "make it readable (chmod u+r)") from None
     except OSError as e:
         raise _fail(str(path), "", f"the {what} cannot be read ({e.strerror or e})", "check the file and the disk") from None
-
 
 
 def _read_json(path: Path, what: str, raw: bytes | None = None) -> Any:
@@ -292,13 +292,13 @@ def _check_vec3(v: Any, source: str, where: str, *, nonneg: bool = False) -> tup
         )
     return (float(v[0]), float(v[1]), float(v[2]))
 
+
 def _is_finite(x: float) -> bool:
     """False for NaN/inf and integers beyond the float range (``10**400``, which ``math.isfinite`` cannot take)."""
     try:
         return math.isfinite(x)
     except OverflowError:
         return False
-
 
 
 def _validate_scene_doc(doc: Any, source: str) -> None:
@@ -701,9 +701,7 @@ def _load_with_doc(json_path: Path, st_path: Path) -> tuple[Scene, dict[str, Any
     from safetensors.numpy import load
 
     source = str(json_path)
-    try:
-        raw = json_path.read_bytes()
-    except FileNotFoundError:
+    if not json_path.exists():
         raise _fail(
             source,
             "",
@@ -713,9 +711,7 @@ def _load_with_doc(json_path: Path, st_path: Path) -> tuple[Scene, dict[str, Any
     raw = _read_bytes(json_path, "scene file")
     doc = _read_json(json_path, "scene file", raw)
     _validate_scene_doc(doc, source)
-    try:
-        blob = st_path.read_bytes()
-    except FileNotFoundError:
+    if not st_path.exists():
         raise _fail(
             str(st_path),
             "",
@@ -785,6 +781,11 @@ class MemoryStore:
 
     ``MemoryStore(root)`` (same as :meth:`open`) opens an existing root; :meth:`create` makes a new one.
     Scenes keep the order in which they were first saved.
+    """
+
+    def __init__(self, root: str | os.PathLike[str]) -> None:
+        self.root = Path(root)
+        self._index_path = self.root / INDEX_NAME
         if self.root.exists() and not self.root.is_dir():
             raise _fail(
                 str(self.root),
@@ -799,11 +800,6 @@ class MemoryStore:
                 "no memory index here: the folder does not exist",
                 "check the path; build a memory with `frame world build --out DIR` or `frame import ... --out DIR`",
             )
-    """
-
-    def __init__(self, root: str | os.PathLike[str]) -> None:
-        self.root = Path(root)
-        self._index_path = self.root / INDEX_NAME
         if not self._index_path.exists():
             raise _fail(
                 str(self._index_path),
@@ -871,6 +867,11 @@ class MemoryStore:
         if not isinstance(doc["meta"], dict):
             raise _fail(src, "meta", "must be a JSON object", "use {} for no metadata")
         if not isinstance(doc["scenes"], list):
+            raise _fail(src, "scenes", "must be a list", "use [] for no scenes")
+        seen: set[str] = set()
+        for i, s in enumerate(doc["scenes"]):
+            _check_fields(s, INDEX_SCENE_FIELDS, src, f"scenes[{i}]", "index entry")
+            sid = _check_str(s["scene_id"], src, f"scenes[{i}].scene_id", nonempty=True)
             n = s["n_objects"]
             if isinstance(n, bool) or not isinstance(n, int) or n < 0:
                 raise _fail(
@@ -883,11 +884,6 @@ class MemoryStore:
                         src, f"scenes[{i}].{key}", f"must be a sha256 hex string, got {s[key]!r}",
                         _fix_rebuild_index(self.root),
                     )
-            raise _fail(src, "scenes", "must be a list", "use [] for no scenes")
-        seen: set[str] = set()
-        for i, s in enumerate(doc["scenes"]):
-            _check_fields(s, INDEX_SCENE_FIELDS, src, f"scenes[{i}]", "index entry")
-            sid = _check_str(s["scene_id"], src, f"scenes[{i}].scene_id", nonempty=True)
             if sid in seen:
                 raise _fail(
                     src,
