@@ -65,7 +65,7 @@ app.add_typer(world_cmd.app, name="world", help="Build the embedded synthetic wo
 app.add_typer(protocol_cmd.app, name="protocol", help="Build and inspect the retrieval protocol.")
 app.add_typer(probes_cmd.app, name="probes", help="Train and report attribute probes.")
 app.add_typer(import_cmd.app, name="import", help="Import real scene data into scene memories.")
-app.add_typer(memory_cmd.app, name="memory", help="List a memory's scenes; rebuild its index.")
+app.add_typer(memory_cmd.app, name="memory", help="Inspect, check, vacuum, export and import scene memories (folder, SQLite, PostgreSQL).")
 app.add_typer(bench_cmd.app, name="bench", help="Run the paper's evaluation end to end.")
 decompose_cmd.register(app)
 query_cmd.register(app)

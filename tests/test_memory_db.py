@@ -1,0 +1,532 @@
+"""The scene memory on SQLite and PostgreSQL (``frame_retrieval.memory.db``): real SQLite files and a real PostgreSQL
+server, no mocks. Round trip with the folder store on the small world, concurrent writers, a reader beside a writer,
+writers killed (SIGKILL, SIGINT) at random points, incremental cache/object updates, migrations, and the
+``frame memory info|check|vacuum|export|import`` commands.
+
+PostgreSQL tests connect to ``FRAME_TEST_POSTGRES_URL`` (default: ``postgresql://root@127.0.0.1:5432/test``, then
+user ``postgres``); each test makes its own schema and drops it. Without a server they skip with a message saying
+how to run them, and they fail instead when ``FRAME_REQUIRE_POSTGRES=1`` (set by ``.ci/run``).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import multiprocessing
+import os
+import random
+import signal
+import sqlite3
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from frame_retrieval.cli.main import app
+from frame_retrieval.memory import Edge, MemoryFormatError, MemoryStore, ObjectNode, Room, Scene, scene_content_hash
+from frame_retrieval.memory import db as memdb
+from frame_retrieval.memory.db import (
+    DbStore,
+    MemoryExistsError,
+    create_store,
+    export_folder,
+    import_folder,
+    memory_content_hash,
+    open_store,
+)
+
+PG_SKIP_MESSAGE = (
+    "PostgreSQL is not reachable ({why}); these tests need a real server. Run them with one on 127.0.0.1:5432 "
+    "(trust auth, database 'test', user root or postgres; e.g. `pg_ctlcluster 15 main start`), or point "
+    "FRAME_TEST_POSTGRES_URL=postgresql://USER@HOST:PORT/DBNAME at one. CI sets FRAME_REQUIRE_POSTGRES=1, where "
+    "they fail instead of skipping."
+)
+_FORK = multiprocessing.get_context("fork")
+
+
+def _pg_base() -> tuple[str | None, str]:
+    """The first PostgreSQL URL that accepts a connection, or (None, why not)."""
+    try:
+        import psycopg
+    except ImportError:
+        return None, "psycopg is not installed: pip install -e '.[postgres]'"
+    env = os.environ.get("FRAME_TEST_POSTGRES_URL")
+    urls = [env] if env else ["postgresql://root@127.0.0.1:5432/test", "postgresql://postgres@127.0.0.1:5432/test"]
+    why = ""
+    for url in urls:
+        try:
+            with psycopg.connect(url, connect_timeout=3):
+                return url, ""
+        except psycopg.Error as e:
+            why = f"{url}: {str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__}"
+    return None, why
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def new_location(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Callable[[], str]]:
+    """A factory of fresh, empty memory locations on the engine of the parameter (an SQLite file path, or a
+    PostgreSQL URL with a schema of its own, dropped at teardown)."""
+    made: list[str] = []
+    if request.param == "sqlite":
+
+        def new_sqlite() -> str:
+            loc = str(tmp_path / f"memory-{len(made)}.db")
+            made.append(loc)
+            return loc
+
+        yield new_sqlite
+        return
+    base, why = _pg_base()
+    if base is None:
+        msg = PG_SKIP_MESSAGE.format(why=why)
+        if os.environ.get("FRAME_REQUIRE_POSTGRES") == "1":
+            pytest.fail(msg)
+        pytest.skip(msg)
+    schemas: list[str] = []
+
+    def new_pg() -> str:
+        schema = f"frame_test_{uuid.uuid4().hex[:12]}"
+        schemas.append(schema)
+        return f"{base}?schema={schema}"
+
+    yield new_pg
+    import psycopg
+
+    with psycopg.connect(base, autocommit=True) as conn:
+        for schema in schemas:
+            conn.execute(f'DROP SCHEMA IF EXISTS "{schema}" CASCADE')
+
+
+@pytest.fixture
+def location(new_location: Callable[[], str]) -> str:
+    return new_location()
+
+
+# ------------------------------------------------------------------------------------------------------ helpers
+def make_scene(scene_id: str, v: int, n: int | None = None) -> Scene:
+    """A scene whose every part carries the version ``v`` (so a torn read would show two versions)."""
+    n = 1 + v % 7 if n is None else n
+    objects = [
+        ObjectNode(f"o{j}", f"asset{j}", "chair", labels={"cat_chair": True, "cat_table": False},
+                   center=(float(j), 0.5, 0.25), size=(0.5, 0.5, 1.0), room="r0", caption=f"v{v}",
+                   short_caption="chair", extra={"v": v})
+        for j in range(n)
+    ]
+    arrays = {
+        "visual": np.full((n, 16), v, dtype=np.float32),
+        "text": np.full((n, 8), v, dtype=np.float32),
+        "cache.p": np.full((n, 3), v, dtype=np.float32),
+    }
+    edges = [Edge(f"o{j}", "near", f"o{j + 1}") for j in range(n - 1)]
+    meta = {"v": v, "caches": {"cache.p": {"attributes": ["cat_chair", "cat_table", "cat_bed"], "v": v}}}
+    return Scene(scene_id, objects, arrays, edges, [Room("r0", "kitchen")], meta)
+
+
+def assert_consistent(scene: Scene) -> None:
+    """Every part of a scene made by :func:`make_scene` (or updated by the writers below) carries one version."""
+    v = scene.meta["v"]
+    assert scene.n_objects == 1 + v % 7
+    assert all(o.caption == f"v{v}" and o.extra == {"v": v} for o in scene.objects)
+    for name, arr in scene.arrays.items():
+        assert arr.shape[0] == scene.n_objects and np.all(arr == v), (name, v)
+    assert scene.meta["caches"]["cache.p"]["v"] == v
+    assert len(scene.edges) == scene.n_objects - 1
+
+
+def assert_same_scene(a: Scene, b: Scene) -> None:
+    assert a.scene_id == b.scene_id
+    assert a.objects == b.objects
+    assert a.edges == b.edges
+    assert a.rooms == b.rooms
+    assert a.meta == b.meta
+    assert sorted(a.arrays) == sorted(b.arrays)
+    for name in a.arrays:
+        assert a.arrays[name].dtype == b.arrays[name].dtype == np.float32
+        assert np.array_equal(a.arrays[name], b.arrays[name]), name
+
+
+# ------------------------------------------------------------------------------------------------------ round trip
+def test_round_trip_with_folder_store_on_small_world(small_world: Path, location: str, tmp_path: Path) -> None:
+    folder = MemoryStore(small_world)
+    with import_folder(small_world, location) as store:
+        assert store.scene_ids() == folder.scene_ids()
+        assert store.meta == folder.meta
+        for sid in folder.scene_ids():
+            assert store.n_objects(sid) == folder.n_objects(sid)
+            assert_same_scene(store.load(sid), folder.load(sid))
+        assert store.content_hash() == folder.content_hash()
+        assert store.check() == []
+        out = export_folder(store, tmp_path / "export")
+    exported = MemoryStore(out)
+    assert exported.content_hash() == folder.content_hash()
+    assert exported.content_hash(include_caches=True) == folder.content_hash(include_caches=True)
+    for sid in folder.scene_ids():  # byte-identical files: old code reads the export exactly as the original
+        for suffix in (".json", ".safetensors"):
+            rel = Path("scenes") / f"{sid}{suffix}"
+            assert (out / rel).read_bytes() == (small_world / rel).read_bytes(), rel
+
+
+# ------------------------------------------------------------------------------------------------------ API
+def test_save_replace_remove_and_version_counters(location: str) -> None:
+    with create_store(location, {"name": "t"}) as store:
+        assert store.version() == 0 and len(store) == 0 and store.scene_ids() == []
+        store.save(make_scene("b", 1))
+        store.save(make_scene("a", 2))
+        assert store.scene_ids() == ["b", "a"]  # first-saved order, not sorted
+        assert store.version() == 2 and store.scene_version("b") == 1 and store.scene_version("a") == 2
+        store.save(make_scene("b", 3))  # replace keeps the position, bumps the scene's version
+        assert store.scene_ids() == ["b", "a"] and store.scene_version("b") == 3
+        assert_same_scene(store.load("b"), make_scene("b", 3))
+        scene, version = store.load_with_version("b")
+        assert version == 3 and scene.meta["v"] == 3
+        store.remove("b")
+        assert store.scene_ids() == ["a"] and "b" not in store and "a" in store
+        store.save(make_scene("b", 4))
+        assert store.scene_version("b") == 5  # monotonic across remove + re-save: a reader's cached version is stale
+        store.set_meta({"name": "u"})
+        assert store.meta == {"name": "u"} and store.version() == 6
+        with pytest.raises(KeyError, match="has no scene 'c'"):
+            store.load("c")
+        with pytest.raises(KeyError, match="Did you mean 'a'"):
+            store.remove("aa")
+        want = memory_content_hash({"name": "u"}, {s: scene_content_hash(store.load(s)) for s in ("a", "b")})
+        assert store.content_hash() == want
+
+
+def test_a_failing_save_changes_nothing(location: str) -> None:
+    with create_store(location) as store:
+        store.save(make_scene("a", 1))
+        before = (store.version(), store.content_hash(include_caches=True))
+        bad = make_scene("a", 2)
+        bad.arrays["visual"][0, 0] = np.nan
+        with pytest.raises(MemoryFormatError, match="NaN"):
+            store.save(bad)
+        with pytest.raises(MemoryFormatError, match="not a safe file name"):
+            store.save(make_scene("../../x", 2))
+        with pytest.raises(MemoryFormatError, match="NaN"):  # all-or-nothing: the good scene before it is not kept
+            store.save_many([make_scene("new", 1), bad])
+        assert (store.version(), store.content_hash(include_caches=True)) == before
+        assert store.scene_ids() == ["a"]
+        assert_same_scene(store.load("a"), make_scene("a", 1))
+        with pytest.raises(MemoryExistsError, match="already exists"):
+            create_store(location)
+
+
+def test_incremental_cache_and_object_updates(new_location: Callable[[], str]) -> None:
+    with create_store(new_location()) as store:
+        store.save(make_scene("s", 3, n=4))  # objects o0..o3
+        ref = make_scene("s", 3, n=4)
+        # cache rows for two objects only
+        store.update_cache("s", "cache.p", {"attributes": ["x", "y", "z"], "v": 3}, np.full((2, 3), 9.0), ["o1", "o3"])
+        got = store.load("s")
+        want = ref.arrays["cache.p"].copy()
+        want[[1, 3]] = 9.0
+        assert np.array_equal(got.arrays["cache.p"], want)
+        assert got.meta["caches"]["cache.p"] == {"attributes": ["x", "y", "z"], "v": 3}
+        assert np.array_equal(got.arrays["visual"], ref.arrays["visual"])
+        # a new cache must cover every object; a wrong column count is refused; nothing changes then
+        v = store.version()
+        with pytest.raises(ValueError, match="give scores for all 4 objects"):
+            store.update_cache("s", "cache.q", {}, np.zeros((1, 2)), ["o0"])
+        with pytest.raises(ValueError, match="has 3 columns"):
+            store.update_cache("s", "cache.p", {}, np.zeros((1, 5)), ["o0"])
+        with pytest.raises(MemoryFormatError, match="NaN"):
+            store.update_cache("s", "cache.p", {}, np.full((1, 3), np.nan), ["o0"])
+        assert store.version() == v
+        store.update_cache("s", "cache.q", {"attributes": ["a"]}, np.arange(4, dtype=np.float32)[:, None])
+        # add objects: rows for every array, caches included
+        new = store.add_objects("s", [ObjectNode("o9", "asset9", "bed", room="r0")],
+                                {"visual": np.ones((1, 16)), "text": np.ones((1, 8)), "cache.p": np.ones((1, 3)),
+                                 "cache.q": np.full((1, 1), 7.0)})
+        assert list(new) == [4]
+        got = store.load("s")
+        assert got.object_ids == ["o0", "o1", "o2", "o3", "o9"]
+        assert got.arrays["cache.q"][:, 0].tolist() == [0, 1, 2, 3, 7]
+        # remove objects: rows, score rows and edges go; the others keep their order
+        kept = store.remove_objects("s", ["o1", "o3"])
+        assert kept.tolist() == [0, 2, 4]
+        got = store.load("s")
+        assert got.object_ids == ["o0", "o2", "o9"]
+        assert got.arrays["cache.q"][:, 0].tolist() == [0, 2, 7]
+        assert np.array_equal(got.arrays["cache.p"], np.array([[3] * 3, [3] * 3, [1] * 3], dtype=np.float32))
+        assert got.edges == []  # every edge touched o1 or o3
+        store.remove_cache("s", "cache.q")
+        got = store.load("s")
+        assert "cache.q" not in got.arrays and "cache.q" not in got.meta["caches"]
+        assert store.check() == []
+        # the stored digests follow the incremental changes: equal to a fresh save of the same scene
+        fresh = create_store(new_location())
+        try:
+            fresh.save(got)
+            assert fresh.content_hash(include_caches=True) == store.content_hash(include_caches=True)
+        finally:
+            fresh.close()
+
+
+def test_schema_migrations(location: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    with create_store(location) as store:
+        store.save(make_scene("a", 1))
+        assert store.schema_version() == memdb.SCHEMA_VERSION == 1
+    # a build with a second migration applies it on open, records it, and keeps the data
+    v2 = (2, "test: an extra table", ["CREATE TABLE extra_test (k TEXT PRIMARY KEY)"])
+    monkeypatch.setattr(memdb, "MIGRATIONS", [*memdb.MIGRATIONS, v2])
+    monkeypatch.setattr(memdb, "SCHEMA_VERSION", 2)
+    with open_store(location) as store:
+        assert isinstance(store, DbStore)
+        assert store.schema_version() == 2
+        assert_same_scene(store.load("a"), make_scene("a", 1))
+    monkeypatch.undo()
+    # this build (schema 1) refuses the newer memory with the fix
+    with pytest.raises(MemoryFormatError, match="upgrade frame-retrieval"):
+        open_store(location)
+
+
+def test_locations_choose_the_engine(tmp_path: Path) -> None:
+    folder = MemoryStore.create(tmp_path / "folder")
+    folder.save(make_scene("a", 1))
+    assert isinstance(open_store(tmp_path / "folder"), MemoryStore)
+    with create_store(tmp_path / "dbdir") as s:  # a path without a suffix: <folder>/memory.db
+        s.save(make_scene("a", 1))
+    assert (tmp_path / "dbdir" / "memory.db").is_file()
+    with open_store(tmp_path / "dbdir") as s2:
+        assert isinstance(s2, DbStore) and s2.engine == "sqlite" and s2.scene_ids() == ["a"]
+    (tmp_path / "notes.txt").write_text("hello")
+    with pytest.raises(MemoryFormatError, match="not an SQLite database"):
+        open_store(tmp_path / "notes.txt")
+    with pytest.raises(MemoryFormatError, match="does not exist"):
+        open_store(tmp_path / "missing.db")
+    assert not (tmp_path / "missing.db").exists()  # opening never creates a file
+    with pytest.raises(MemoryFormatError, match="holds no memory"):
+        open_store(tmp_path)
+
+
+# ------------------------------------------------------------------------------------------------------ concurrency
+def _writer(location: str, prefix: str, n: int) -> None:
+    with open_store(location) as store:
+        for i in range(n):
+            store.save(make_scene(f"{prefix}{i}", i))
+
+
+def test_two_writer_processes_lose_no_write(location: str) -> None:
+    create_store(location).close()
+    procs = [_FORK.Process(target=_writer, args=(location, p, 25)) for p in ("w1_", "w2_")]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+        assert p.exitcode == 0
+    with open_store(location) as store:
+        ids = store.scene_ids()
+        assert sorted(ids) == sorted(f"{p}{i}" for p in ("w1_", "w2_") for i in range(25))
+        assert len(set(ids)) == 50
+        for sid in ids:
+            assert_same_scene(store.load(sid), make_scene(sid, int(sid.split("_")[1])))
+        assert store.version() == 50 and store.check() == []
+
+
+def _replacer(location: str, n: int, ready: Any, go: Any) -> None:
+    with open_store(location) as store:
+        ready.set()
+        assert go.wait(60)
+        for v in range(2, n):
+            if v % 4 == 0:  # a cache update touches meta and score rows in one transaction
+                scene = store.load("s")
+                vv = scene.meta["v"]
+                store.save(make_scene("s", v))
+                store.update_cache("s", "cache.p", {"attributes": ["cat_chair", "cat_table", "cat_bed"], "v": v},
+                                   np.full((1 + v % 7, 3), v, dtype=np.float32))
+                assert vv < v
+            else:
+                store.save(make_scene("s", v))
+            store.save(make_scene(f"extra{v % 3}", v))
+
+
+def test_reader_never_fails_nor_sees_a_torn_scene(location: str) -> None:
+    with create_store(location) as store:
+        store.save(make_scene("s", 1))
+    ready, go = _FORK.Event(), _FORK.Event()
+    writer = _FORK.Process(target=_replacer, args=(location, 80, ready, go))
+    writer.start()
+    assert ready.wait(60)
+    loads, versions_seen = 0, set()
+    with open_store(location) as reader:  # one store kept open, the hard case for the folder store
+        last = 0
+        while writer.is_alive() or loads < 5:
+            scene, version = reader.load_with_version("s")
+            assert_consistent(scene)
+            assert version >= last  # never goes back
+            last = version
+            versions_seen.add(scene.meta["v"])
+            for sid in reader.scene_ids():
+                assert_consistent(reader.load(sid))
+            loads += 1
+            go.set()  # the writer starts after the first read, so the reader sees at least two versions
+    writer.join(60)
+    assert writer.exitcode == 0
+    assert loads >= 5 and len(versions_seen) >= 2  # the reader did read while the writer wrote
+
+
+# ------------------------------------------------------------------------------------------------------ killed writers
+def _op(state: dict[str, Scene], i: int) -> tuple[str, Any]:
+    """Operation ``i`` of the killed writer's deterministic sequence, applied to the model ``state``; returns what
+    the store must do: ("save", scene) | ("cache", (scene_id, info, scores, object_ids)) | ("remove", scene_id)."""
+    kind = i % 4
+    if kind == 0 or not state:  # a new scene
+        scene = make_scene(f"k{i}", i, n=40)
+        state[scene.scene_id] = scene
+        return "save", scene
+    sid = sorted(state)[i % len(state)]
+    if kind == 1:  # replace
+        scene = make_scene(sid, i, n=30 + i % 20)
+        state[sid] = scene
+        return "save", scene
+    if kind == 2:  # incremental cache update of two rows
+        scene = copy.deepcopy(state[sid])
+        ids = scene.object_ids[:2]
+        block = np.full((2, 3), -i, dtype=np.float32)
+        scene.arrays["cache.p"][[0, 1]] = block
+        info = {"attributes": ["cat_chair", "cat_table", "cat_bed"], "v": -i}
+        scene.meta = {**scene.meta, "caches": {**scene.meta["caches"], "cache.p": info}}
+        state[sid] = scene
+        return "cache", (sid, info, block, ids)
+    if len(state) > 2:
+        del state[sid]
+        return "remove", sid
+    scene = make_scene(f"k{i}", i, n=40)
+    state[scene.scene_id] = scene
+    return "save", scene
+
+
+def _killed_writer(location: str, log_path: str) -> None:
+    state: dict[str, Scene] = {}
+    with open_store(location) as store, open(log_path, "a", buffering=1) as log:
+        log.write("ready\n")
+        for i in range(100000):
+            what, arg = _op(state, i)
+            if what == "save":
+                store.save(arg)
+            elif what == "cache":
+                sid, info, block, ids = arg
+                store.update_cache(sid, "cache.p", info, block, ids)
+            else:
+                store.remove(arg)
+            log.write(f"{i}\n")
+
+
+def _expected_hash(n_ops: int) -> str:
+    state: dict[str, Scene] = {}
+    for i in range(n_ops):
+        _op(state, i)
+    return memory_content_hash({}, {sid: scene_content_hash(s, include_caches=True) for sid, s in state.items()})
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_killed_writer_leaves_exactly_the_committed_changes(
+    new_location: Callable[[], str], tmp_path: Path, sig: signal.Signals
+) -> None:
+    rng = random.Random(sig.value)
+    for round_ in range(3):
+        location = new_location()
+        create_store(location).close()
+        log_path = tmp_path / f"log-{sig.name}-{round_}.txt"
+        proc = _FORK.Process(target=_killed_writer, args=(location, str(log_path)))
+        proc.start()
+        deadline = time.monotonic() + 60
+        while not (log_path.exists() and log_path.read_text().startswith("ready\n")):
+            assert time.monotonic() < deadline and proc.is_alive()
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.05, 0.4))
+        os.kill(proc.pid, sig)
+        proc.join(30)
+        assert proc.exitcode is not None and proc.exitcode != 0
+        lines = log_path.read_text().split("\n")[1:-1]  # complete lines only
+        logged = len(lines)
+        assert logged > 0, "the writer was killed before its first commit; the test proves nothing then"
+        with open_store(location) as store:
+            assert isinstance(store, DbStore)
+            assert store.check() == []
+            got = store.content_hash(include_caches=True)
+            # committed = the ops logged, or one more (killed between COMMIT and the log line); nothing else
+            assert got in (_expected_hash(logged), _expected_hash(logged + 1)), (logged, store.scene_ids())
+            assert store.version() in (logged, logged + 1)
+
+
+# ------------------------------------------------------------------------------------------------------ CLI
+runner = CliRunner()
+
+
+def _folder_memory(root: Path) -> Path:
+    store = MemoryStore.create(root, {"source": "test"})
+    store.save_many([make_scene("a", 1), make_scene("b", 2), make_scene("c", 3)])
+    return root
+
+
+def test_cli_import_info_check_vacuum_export(location: str, tmp_path: Path) -> None:
+    src = _folder_memory(tmp_path / "src")
+    r = runner.invoke(app, ["memory", "import", str(src), location])
+    assert r.exit_code == 0, r.output
+    assert "3 scene(s)" in r.output
+    r = runner.invoke(app, ["memory", "info", location, "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["engine"] in ("sqlite", "postgresql")
+    assert (doc["n_scenes"], doc["n_objects"]) == (3, 2 + 3 + 4)
+    assert doc["scenes"] == [{"scene_id": "a", "n_objects": 2}, {"scene_id": "b", "n_objects": 3},
+                             {"scene_id": "c", "n_objects": 4}]
+    assert doc["schema_version"] == 1 and doc["meta"] == {"source": "test"}
+    r = runner.invoke(app, ["memory", "info", location])
+    assert r.exit_code == 0 and "3 scene(s), 9 objects" in r.output
+    r = runner.invoke(app, ["memory", "check", location])
+    assert r.exit_code == 0 and "intact" in r.output, r.output
+    r = runner.invoke(app, ["memory", "vacuum", location])
+    assert r.exit_code == 0 and "Vacuumed" in r.output, r.output
+    # a second import without --append/--force is refused, the memory untouched
+    r = runner.invoke(app, ["memory", "import", str(src), location])
+    assert r.exit_code == 2 and "already exists" in r.output and "--force" in r.output
+    # --append adds scenes; --force replaces everything (one transaction)
+    other = MemoryStore.create(tmp_path / "other", {"source": "other"})
+    other.save(make_scene("z", 5))
+    r = runner.invoke(app, ["memory", "import", str(tmp_path / "other"), location, "--append"])
+    assert r.exit_code == 0 and "4 scene(s)" in r.output, r.output
+    r = runner.invoke(app, ["memory", "export", location, str(tmp_path / "exp")])
+    assert r.exit_code == 0, r.output
+    exp = MemoryStore(tmp_path / "exp")
+    assert exp.scene_ids() == ["a", "b", "c", "z"] and exp.meta == {"source": "test"}
+    r = runner.invoke(app, ["memory", "import", str(tmp_path / "other"), location, "--force"])
+    assert r.exit_code == 0 and "1 scene(s)" in r.output, r.output
+    with open_store(location) as store:
+        assert store.scene_ids() == ["z"] and store.meta == {"source": "other"}
+    r = runner.invoke(app, ["memory", "export", location, str(tmp_path / "exp")])
+    assert r.exit_code == 2 and "not an empty folder" in r.output
+    # folders work with info/check too
+    r = runner.invoke(app, ["memory", "info", str(src), "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["engine"] == "folder"
+    r = runner.invoke(app, ["memory", "check", str(src)])
+    assert r.exit_code == 0
+
+
+def test_cli_check_names_the_problem(tmp_path: Path) -> None:
+    src = _folder_memory(tmp_path / "src")
+    db = tmp_path / "m.db"
+    import_folder(src, db).close()
+    conn = sqlite3.connect(db)
+    with conn:
+        conn.execute("UPDATE arrays SET data = zeroblob(12) WHERE scene_id = 'b' AND name = 'visual'")
+    conn.close()
+    r = runner.invoke(app, ["memory", "check", str(db)])
+    assert r.exit_code == 1
+    assert "scene 'b'" in r.output and "arrays['visual']" in r.output and "1 problem(s)" in r.output
+    conn = sqlite3.connect(db)
+    with conn:
+        conn.execute("UPDATE arrays SET data = ? WHERE scene_id = 'b' AND name = 'visual'",
+                     (np.zeros((3, 16), dtype="<f4").tobytes(),))  # well-formed, but not what was saved
+    conn.close()
+    r = runner.invoke(app, ["memory", "check", str(db)])
+    assert r.exit_code == 1 and "scene 'b': content differs from its recorded content_sha256" in r.output
+    r = runner.invoke(app, ["memory", "check", str(tmp_path / "nothing.db")])
+    assert r.exit_code == 2 and "does not exist" in r.output
