@@ -33,6 +33,7 @@ from frame_retrieval.memory import db as memdb
 from frame_retrieval.memory.db import (
     DbStore,
     MemoryExistsError,
+    SceneReader,
     create_store,
     export_folder,
     import_folder,
@@ -268,6 +269,25 @@ def test_incremental_cache_and_object_updates(new_location: Callable[[], str]) -
             fresh.close()
 
 
+def test_scene_reader_reloads_only_changed_scenes(location: str) -> None:
+    with create_store(location) as writer, open_store(location) as store:
+        assert isinstance(store, DbStore)
+        writer.save_many([make_scene("a", 1), make_scene("b", 2)])
+        reader = SceneReader(store)
+        a1 = reader.get("a")
+        assert reader.get("a") is a1 and reader.loads == 1  # unchanged: served from RAM
+        writer.save(make_scene("b", 3))  # another store (another process alike) changes b, not a
+        assert reader.get("a") is a1 and reader.loads == 1
+        assert reader.get("b").meta["v"] == 3 and reader.loads == 2
+        writer.save(make_scene("a", 4))
+        assert reader.get("a").meta["v"] == 4 and reader.loads == 3
+        writer.remove("a")
+        with pytest.raises(KeyError, match="has no scene 'a'"):
+            reader.get("a")
+        writer.save(make_scene("a", 1))  # re-saved with the old content: a new version all the same
+        assert reader.get("a").meta["v"] == 1 and reader.loads == 4
+
+
 def test_schema_migrations(location: str, monkeypatch: pytest.MonkeyPatch) -> None:
     with create_store(location) as store:
         store.save(make_scene("a", 1))
@@ -454,6 +474,47 @@ def test_killed_writer_leaves_exactly_the_committed_changes(
             # committed = the ops logged, or one more (killed between COMMIT and the log line); nothing else
             assert got in (_expected_hash(logged), _expected_hash(logged + 1)), (logged, store.scene_ids())
             assert store.version() in (logged, logged + 1)
+
+
+def _importer(location: str, folders: list[str], log_path: str) -> None:
+    with open(log_path, "a", buffering=1) as log:
+        log.write("ready\n")
+        for i in range(100000):
+            import_folder(folders[i % 2], location, force=True).close()
+            log.write(f"{i}\n")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_killed_import_keeps_the_old_or_the_new_memory(location: str, tmp_path: Path, sig: signal.Signals) -> None:
+    folders = []
+    for name, ids in (("A", [f"a{i}" for i in range(12)]), ("B", [f"b{i}" for i in range(8)])):
+        store = MemoryStore.create(tmp_path / name, {"source": name})
+        store.save_many([make_scene(sid, i, n=40) for i, sid in enumerate(ids)])
+        folders.append(str(tmp_path / name))
+    hashes = [MemoryStore(f).content_hash() for f in folders]
+    import_folder(folders[1], location).close()
+    rng = random.Random(sig.value)
+    for round_ in range(3):
+        with open_store(location) as store:
+            before = store.content_hash()
+        log_path = tmp_path / f"import-{sig.name}-{round_}.txt"
+        proc = _FORK.Process(target=_importer, args=(location, folders, str(log_path)))
+        proc.start()
+        deadline = time.monotonic() + 60
+        while not (log_path.exists() and log_path.read_text().startswith("ready\n")):
+            assert time.monotonic() < deadline and proc.is_alive()
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.02, 0.3))
+        os.kill(proc.pid, sig)
+        proc.join(30)
+        assert proc.exitcode is not None and proc.exitcode != 0
+        done = len(log_path.read_text().split("\n")[1:-1])
+        allowed = {before if done == 0 else hashes[(done - 1) % 2], hashes[done % 2]}
+        with open_store(location) as store:
+            assert isinstance(store, DbStore)
+            assert store.check() == []
+            assert store.content_hash() in allowed, (done, store.scene_ids())  # the whole old or the whole new
+            assert store.meta == {"source": "A" if store.content_hash() == hashes[0] else "B"}
 
 
 # ------------------------------------------------------------------------------------------------------ CLI

@@ -311,8 +311,9 @@ class DbStore:
     """A scene memory in SQLite or PostgreSQL with the :class:`MemoryStore` API (see the module docstring).
 
     Open with :meth:`open` / :func:`open_store`, make a new one with :meth:`create` / :func:`create_store`. One
-    connection per store object; open one store per process (a store is not shared across ``fork``). Use it as a
-    context manager, or call :meth:`close`.
+    connection per store object: open one store per process and per thread (a store is not shared across ``fork``
+    or used by two threads at once). Use it as a context manager, or call :meth:`close`. :class:`SceneReader` keeps
+    scenes in RAM and reloads one only when its version moved.
     """
 
     def __init__(self, engine: _Engine) -> None:
@@ -1016,6 +1017,42 @@ class DbStore:
         return f"DbStore({self.location!r}, engine={self.engine!r})"
 
 
+class SceneReader:
+    """An in-process reader that keeps loaded scenes in RAM and reloads a scene only when its version moved.
+
+    ``get(scene_id)`` costs one small query (the scene's version) when the scene is cached and unchanged, and one
+    snapshot load otherwise; a scene changed by another process (or another store object) is noticed on the next
+    ``get``. The scenes returned are shared: treat them as read-only (copy before editing).
+    """
+
+    def __init__(self, store: DbStore) -> None:
+        self.store = store
+        self._cache: dict[str, tuple[int, Scene]] = {}
+        self.loads = 0  # how many times a scene was (re)loaded, for callers that report it
+
+    def get(self, scene_id: str) -> Scene:
+        """The current version of ``scene_id`` (KeyError when it is not, or no longer, in the memory)."""
+        try:
+            version = self.store.scene_version(scene_id)
+        except KeyError:
+            self._cache.pop(scene_id, None)
+            raise
+        hit = self._cache.get(scene_id)
+        if hit is not None and hit[0] == version:
+            return hit[1]
+        scene, version = self.store.load_with_version(scene_id)
+        self._cache[scene_id] = (version, scene)
+        self.loads += 1
+        return scene
+
+    def forget(self, scene_id: str | None = None) -> None:
+        """Drop one cached scene, or all of them."""
+        if scene_id is None:
+            self._cache.clear()
+        else:
+            self._cache.pop(scene_id, None)
+
+
 # ------------------------------------------------------------------------------------------------------- by location
 def open_store(location: str | os.PathLike[str]) -> DbStore | MemoryStore:
     """Open the memory at ``location``: a ``postgresql://`` URL, an SQLite file, a folder holding ``memory.db``
@@ -1149,6 +1186,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "DbStore",
     "MemoryExistsError",
+    "SceneReader",
     "check_store",
     "create_store",
     "describe_store",
