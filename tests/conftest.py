@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# Progress lines on stderr depend on how fast the machine is (a loop prints only after it has run a while), and
+# CliRunner mixes stderr into `result.output`: keep them out of every test's output. Tests of the progress helper
+# set FRAME_PROGRESS themselves (tests/test_cli_frictions.py).
+os.environ.setdefault("FRAME_PROGRESS", "off")
 
 
 @pytest.fixture(scope="session")

@@ -217,8 +217,10 @@ def test_progress_off_a_terminal_prints_periodic_plain_lines(monkeypatch: pytest
     assert LINE_MIN_S <= 8
 
 
-def test_progress_lines_every_interval_for_unknown_totals_and_postfix() -> None:
+def test_progress_lines_every_interval_for_unknown_totals_and_postfix(monkeypatch: pytest.MonkeyPatch) -> None:
     from frame_retrieval._progress import LINE_EVERY_S, Progress
+
+    monkeypatch.delenv("FRAME_PROGRESS", raising=False)  # tests/conftest.py turns progress off for other tests
 
     log = io.StringIO()
     clock = _Clock()
@@ -235,6 +237,8 @@ def test_progress_lines_every_interval_for_unknown_totals_and_postfix() -> None:
 
 def test_fast_loops_quiet_option_and_env_print_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
     from frame_retrieval._progress import Progress, progress_mode, quiet
+
+    monkeypatch.delenv("FRAME_PROGRESS", raising=False)
 
     log = io.StringIO()
     with Progress(100, "fast", stream=log, clock=_Clock()) as p:  # the clock never advances: under LINE_MIN_S
