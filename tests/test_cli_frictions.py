@@ -525,3 +525,24 @@ def test_bench_checks_the_plots_package_before_any_work(monkeypatch: pytest.Monk
     r = _invoke("bench", "--protocol", str(tmp_path / "proto"), "--out", str(tmp_path / "res"))
     assert r.exit_code == 1 and "'matplotlib' is not installed" in r.output and "'.[bench]'" in r.output, r.output
     assert ran == [] and not (tmp_path / "res").exists()
+
+
+def test_missing_torch_in_probes_train_and_service_packages_in_serve_exit_1(
+    env: dict[str, Path], monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    import frame_retrieval.probes.pipeline as pipeline
+
+    def needs_torch(*a: Any, **k: Any) -> Any:
+        from frame_retrieval.probes.train import _torch
+
+        return _torch()
+
+    monkeypatch.setattr(pipeline, "train_from_protocol", needs_torch)
+    _block_imports(monkeypatch, "torch", "fastapi")
+    r = _invoke("probes", "train", "--protocol", str(tmp_path / "proto"), "--out", str(tmp_path / "p"))
+    assert r.exit_code == 1, r.output
+    assert "'torch' is not installed; it is needed for probe training" in r.output
+    assert "pip install torch==2.13.0 && pip install -e '.[train]'" in r.output
+    r = _invoke("serve", "--memory", str(env["memory"]), "--probes", str(env["probes"]))
+    assert r.exit_code == 1 and "'fastapi' is not installed; it is needed for the FRAME HTTP service" in r.output
+    assert "pip install -e '.[service]'" in r.output

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from frame_retrieval._deps import MissingDependencyError
 from frame_retrieval.cli._checks import check_out_dir
 from frame_retrieval.cli.common import fail, print_json, progress_enabled
 
@@ -33,6 +34,8 @@ def train(
     try:
         cfg = ProbeConfig(epochs=epochs, seed=seed)
         probes, report = train_from_protocol(protocol, input_kind, out, cfg, progress=progress_enabled(), memory=memory)
+    except MissingDependencyError:
+        raise  # one install hint, exit code 1 (cli.main.FrameGroup)
     except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
         fail(str(e.args[0]) if e.args else str(e))
     summary = {

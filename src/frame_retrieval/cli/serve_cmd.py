@@ -7,6 +7,7 @@ from typing import Any
 
 import typer
 
+from frame_retrieval._deps import MissingDependencyError
 from frame_retrieval.cli._checks import check_host, limits_from_options, os_error_message
 from frame_retrieval.cli.common import fail
 
@@ -54,6 +55,8 @@ def serve(
     llm_config: dict[str, Any] = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout}
     try:
         app = create_app(memory, probes, backend, llm_config=llm_config, write_caches=write_caches)
+    except MissingDependencyError:
+        raise  # one install hint, exit code 1 (cli.main.FrameGroup)
     except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
         fail(str(e.args[0]) if e.args else str(e))
     app.state.input_limits = limits
