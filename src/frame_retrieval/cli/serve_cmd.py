@@ -68,8 +68,11 @@ def serve(
         f"http://{shown}:{port}  (API docs at /docs)",
         err=True,
     )
+    from frame_retrieval._wording import cli_wording
+
     try:
-        run_app(app, host=host, port=port, log_level=log_level)
+        with cli_wording(False):  # answers to HTTP clients name no CLI flags
+            run_app(app, host=host, port=port, log_level=log_level)
     except ValueError as e:
         fail(str(e))
     except OSError as e:  # e.g. the address is in use or not on this machine
