@@ -349,6 +349,28 @@ def test_two_writer_processes_lose_no_write(location: str) -> None:
         assert store.version() == 50 and store.check() == []
 
 
+def _append_import(folder: str, location: str) -> None:
+    import_folder(folder, location, append=True).close()
+
+
+def test_two_concurrent_append_imports_keep_every_scene(location: str, tmp_path: Path) -> None:
+    folders = []
+    for name in ("A", "B"):
+        store = MemoryStore.create(tmp_path / name, {"source": name})
+        store.save_many([make_scene(f"{name}{i}", i, n=20) for i in range(15)])
+        folders.append(str(tmp_path / name))
+    # both start on a memory that does not exist yet: one creates it, the other appends
+    procs = [_FORK.Process(target=_append_import, args=(f, location)) for f in folders]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+        assert p.exitcode == 0
+    with open_store(location) as store:
+        assert sorted(store.scene_ids()) == sorted(f"{n}{i}" for n in ("A", "B") for i in range(15))
+        assert store.check() == []
+
+
 def _replacer(location: str, n: int, ready: Any, go: Any) -> None:
     with open_store(location) as store:
         ready.set()

@@ -379,9 +379,12 @@ class DbStore:
 
     def _migrate(self, *, create: bool, meta: dict[str, Any] | None = None) -> None:
         eng, conn = self._engine, self._conn
-        if isinstance(eng, _Postgres) and create:
-            conn.execute(f'CREATE SCHEMA IF NOT EXISTS "{eng.schema}"')
         with self._write() as cur:
+            if isinstance(eng, _Postgres):
+                # creators and migrators of one schema take turns (SQLite: BEGIN IMMEDIATE already serialises)
+                cur.execute("SELECT pg_advisory_xact_lock(hashtext(%s))", (f"frame-memory:{eng.schema}",))
+                if create:
+                    cur.execute(f'CREATE SCHEMA IF NOT EXISTS "{eng.schema}"')
             has = eng.has_table(conn, "schema_version")
             if not has and not create:
                 raise _fail(
