@@ -230,8 +230,8 @@ def train_probes(
             opt.step()
             last = float(loss.detach()) / n_a
         sched.step()
+        bar.set_postfix(loss=f"{last:.4f}")  # before update: a plain line printed by update shows it
         bar.update(1)
-        bar.set_postfix(loss=f"{last:.4f}")
     bar.close()
     logger.info("trained %d probes on %d objects (d=%d) in %.1fs", n_a, n, d, time.perf_counter() - t0)
 
