@@ -32,6 +32,7 @@ from frame_retrieval.memory import Edge, MemoryFormatError, MemoryStore, ObjectN
 from frame_retrieval.memory import db as memdb
 from frame_retrieval.memory.db import (
     DbStore,
+    MemoryBusyError,
     MemoryExistsError,
     SceneReader,
     create_store,
@@ -347,6 +348,20 @@ def test_two_writer_processes_lose_no_write(location: str) -> None:
         for sid in ids:
             assert_same_scene(store.load(sid), make_scene(sid, int(sid.split("_")[1])))
         assert store.version() == 50 and store.check() == []
+
+
+def test_a_writer_that_waits_too_long_gets_a_clear_error(location: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    create_store(location).close()
+    monkeypatch.setattr(memdb, "LOCK_TIMEOUT_S", 0.5)
+    with open_store(location) as store, open_store(location) as holder:
+        assert isinstance(store, DbStore) and isinstance(holder, DbStore)
+        with holder._write() as cur:  # another writer inside its transaction, holding the memory row
+            holder._bump(cur)
+            with pytest.raises(MemoryBusyError, match=r"write lock for more than 0\.5 s"):
+                store.save(make_scene("a", 1))
+        assert store.scene_ids() == []
+        store.save(make_scene("a", 1))  # the lock is free again
+        assert store.scene_ids() == ["a"]
 
 
 def _append_import(folder: str, location: str) -> None:

@@ -167,6 +167,17 @@ class MemoryExistsError(MemoryFormatError):
     """:meth:`DbStore.create` found a memory at the location already."""
 
 
+class MemoryBusyError(MemoryFormatError):
+    """Another writer held the memory's write lock for longer than :data:`LOCK_TIMEOUT_S`; nothing was written."""
+
+
+def _is_lock_error(e: BaseException) -> bool:
+    """SQLite's "database is locked" (busy timeout spent) or PostgreSQL's lock_timeout (SQLSTATE 55P03)."""
+    if isinstance(e, sqlite3.OperationalError):
+        return "locked" in str(e) or "busy" in str(e)
+    return getattr(e, "sqlstate", None) == "55P03"
+
+
 # ------------------------------------------------------------------------------------------------------- engines
 class _Engine:
     """What differs between SQLite and PostgreSQL: connecting, parameter style, blobs, locking, vacuum."""
@@ -431,16 +442,31 @@ class DbStore:
     # transactions ---------------------------------------------------------------------------------------------
     @contextmanager
     def _write(self) -> Iterator[Any]:
-        """One write transaction; commits on success, rolls back on any error (also KeyboardInterrupt)."""
+        """One write transaction; commits on success, rolls back on any error (also KeyboardInterrupt). Waiting
+        longer than :data:`LOCK_TIMEOUT_S` for another writer raises :class:`MemoryBusyError`."""
         conn = self._conn
-        self._engine.begin_write(conn)
+        try:
+            self._engine.begin_write(conn)
+        except Exception as e:
+            if _is_lock_error(e):
+                raise self._busy() from None
+            raise
         cur = conn.cursor()
         try:
             yield cur
-        except BaseException:
+        except BaseException as e:
             conn.execute("ROLLBACK")
+            if isinstance(e, Exception) and _is_lock_error(e):
+                raise self._busy() from None
             raise
         conn.execute("COMMIT")
+
+    def _busy(self) -> MemoryBusyError:
+        return MemoryBusyError(
+            f"{self.location}: another process held the memory's write lock for more than {LOCK_TIMEOUT_S:g} s, so "
+            "this change was not made (nothing was written). Fix: retry when the other writer has finished; writers "
+            "take turns, and a long import holds the lock until it commits"
+        )
 
     @contextmanager
     def _read(self) -> Iterator[Any]:
@@ -1188,6 +1214,7 @@ __all__ = [
     "MIGRATIONS",
     "SCHEMA_VERSION",
     "DbStore",
+    "MemoryBusyError",
     "MemoryExistsError",
     "SceneReader",
     "check_store",
