@@ -16,7 +16,7 @@ def _readable(text: str, d: Any) -> str:
     parts += [f"not {a}={w:g}" for a, w in d.exclusions.items()]
     body = ", ".join(parts) if parts else "(nothing)"
     extra = f"  [{d.note}]" if d.note else ""
-    unk = f"  unknown keys: {', '.join(d.unknown)}" if d.unknown else ""
+    unk = f"  not in the vocabulary: {', '.join(d.unknown)}" if d.unknown else ""
     return f"{text} -> {body}{extra}{unk}"
 
 

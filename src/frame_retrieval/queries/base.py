@@ -44,7 +44,8 @@ class Decomposition:
     Attributes:
         weights: vocabulary attribute -> weight in (0, 1] (the paper's ``w(q)``); only attributes the query states.
         exclusions: vocabulary attribute -> weight in (0, 1] for negated attributes ("not metal"); our extension.
-        unknown: keys a backend returned that are not vocabulary attributes (dropped, reported here).
+        unknown: words or keys outside the vocabulary (dropped, reported here): attribute keys an LLM backend
+            returned, or target nouns and material words the lexicon read but cannot map (e.g. "vase").
         note: a human-readable remark, e.g. ``"no recognised attribute"`` when ``weights`` is empty.
         backend: the name of the decomposer that made it (``"lexicon"``, ``"llm"``, ``"oracle"``).
     """
