@@ -350,6 +350,20 @@ def test_two_writer_processes_lose_no_write(location: str) -> None:
         assert store.version() == 50 and store.check() == []
 
 
+def test_a_failed_first_import_leaves_no_memory(location: str, tmp_path: Path) -> None:
+    src = _folder_memory(tmp_path / "src")
+    st = src / "scenes" / "c.safetensors"
+    good = st.read_bytes()
+    st.write_bytes(good[:-8] + b"\0" * 8)  # the last scene's arrays no longer match their digest
+    with pytest.raises(MemoryFormatError, match="does not match arrays_sha256"):
+        import_folder(src, location)
+    with pytest.raises(MemoryFormatError, match=r"holds no FRAME memory|does not exist"):
+        open_store(location)  # not an empty memory that a rerun would have to --force
+    st.write_bytes(good)
+    with import_folder(src, location) as store:  # the rerun needs no flag
+        assert store.scene_ids() == ["a", "b", "c"] and store.version() == 1
+
+
 def test_a_writer_that_waits_too_long_gets_a_clear_error(location: str, monkeypatch: pytest.MonkeyPatch) -> None:
     create_store(location).close()
     monkeypatch.setattr(memdb, "LOCK_TIMEOUT_S", 0.5)

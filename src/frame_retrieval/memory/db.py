@@ -370,11 +370,19 @@ class DbStore:
         return store
 
     @classmethod
-    def create(cls, location: str | os.PathLike[str], meta: Mapping[str, Any] | None = None) -> DbStore:
-        """Create an empty database memory at ``location`` (the schema tables and the memory row, one transaction).
+    def create(
+        cls,
+        location: str | os.PathLike[str],
+        meta: Mapping[str, Any] | None = None,
+        scenes: Iterable[Scene] | None = None,
+        progress: bool = False,
+    ) -> DbStore:
+        """Create a database memory at ``location``: the schema tables, the memory row and (optionally) ``scenes``,
+        in **one** transaction, so a failed or killed creation leaves no memory behind.
 
         Raises:
-            MemoryFormatError: a memory already exists there.
+            MemoryExistsError: a memory already exists there.
+            MemoryFormatError: a scene breaks the format (nothing is created then).
         """
         engine = cls._engine_for(location, creating=True)
         meta_doc = _jsonable(dict(meta or {}), engine.describe(), "meta")
@@ -382,13 +390,20 @@ class DbStore:
             engine.path.parent.mkdir(parents=True, exist_ok=True)
         store = cls(engine)
         try:
-            store._migrate(create=True, meta=meta_doc)
+            store._migrate(create=True, meta=meta_doc, scenes=scenes, progress=progress)
         except BaseException:
             store.close()
             raise
         return store
 
-    def _migrate(self, *, create: bool, meta: dict[str, Any] | None = None) -> None:
+    def _migrate(
+        self,
+        *,
+        create: bool,
+        meta: dict[str, Any] | None = None,
+        scenes: Iterable[Scene] | None = None,
+        progress: bool = False,
+    ) -> None:
         eng, conn = self._engine, self._conn
         with self._write() as cur:
             if isinstance(eng, _Postgres):
@@ -438,6 +453,8 @@ class DbStore:
                     eng.sql("INSERT INTO memory (id, format, meta, version) VALUES (1, ?, ?, 0)"),
                     (MEMORY_FORMAT, _canon(meta or {})),
                 )
+                if scenes is not None:
+                    self._save_in(cur, scenes, progress)
 
     # transactions ---------------------------------------------------------------------------------------------
     @contextmanager
@@ -722,17 +739,8 @@ class DbStore:
         transaction (a ``--force`` import that never leaves the memory empty); ``meta`` replaces the memory's meta
         in it too. Returns the number of scenes saved."""
         meta_doc = None if meta is None else _jsonable(dict(meta), self.location, "meta")
-        from frame_retrieval._progress import progress_iter
-
-        items: Iterable[Scene] = progress_iter(scenes, "saving scenes", "scene", enabled=progress)
-        written: set[str] = set()
         with self._write() as cur:
-            version = self._bump(cur)
-            for scene in items:
-                sid = str(scene.scene_id) if isinstance(scene, Scene) else "?"
-                doc, _, _, arrays = _prepare(scene, f"scene {sid!r} (saving to {self.location})")
-                self._write_scene(cur, doc, arrays, version)
-                written.add(sid)
+            written = self._save_in(cur, scenes, progress)
             if replace_all:
                 for (old,) in self._q(cur, "SELECT scene_id FROM scenes").fetchall():
                     if old not in written:
@@ -740,6 +748,20 @@ class DbStore:
             if meta_doc is not None:
                 self._q(cur, "UPDATE memory SET meta = ? WHERE id = 1", (_canon(meta_doc),))
         return len(written)
+
+    def _save_in(self, cur: Any, scenes: Iterable[Scene], progress: bool) -> set[str]:
+        """Validate and write ``scenes`` inside the open write transaction; returns their ids."""
+        from frame_retrieval._progress import progress_iter
+
+        items: Iterable[Scene] = progress_iter(scenes, "saving scenes", "scene", enabled=progress)
+        version = self._bump(cur)
+        written: set[str] = set()
+        for scene in items:
+            sid = str(scene.scene_id) if isinstance(scene, Scene) else "?"
+            doc, _, _, arrays = _prepare(scene, f"scene {sid!r} (saving to {self.location})")
+            self._write_scene(cur, doc, arrays, version)
+            written.add(sid)
+        return written
 
     def _write_scene(self, cur: Any, doc: dict[str, Any], arrays: Mapping[str, np.ndarray], version: int) -> None:
         sid = doc["scene_id"]
@@ -1159,16 +1181,13 @@ def import_folder(
     src = MemoryStore(folder)
     meta = src.meta
     try:
-        store = DbStore.create(dest, meta)
-        created = True
+        return DbStore.create(dest, meta, src.iter_scenes(progress=progress), progress=False)
     except MemoryExistsError:
         if not (append or force):
             raise
-        store = DbStore.open(dest)
-        created = False
-    replace = force and not created
+    store = DbStore.open(dest)
     try:
-        store.save_many(src.iter_scenes(progress=progress), replace_all=replace, meta=meta if replace else None)
+        store.save_many(src.iter_scenes(progress=progress), replace_all=force, meta=meta if force else None)
     except BaseException:
         store.close()
         raise
