@@ -642,3 +642,12 @@ def test_cli_check_names_the_problem(tmp_path: Path) -> None:
     assert r.exit_code == 1 and "scene 'b': content differs from its recorded content_sha256" in r.output
     r = runner.invoke(app, ["memory", "check", str(tmp_path / "nothing.db")])
     assert r.exit_code == 2 and "does not exist" in r.output
+
+
+def test_postgres_without_psycopg_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "psycopg", None)  # as if the package were not installed
+    r = runner.invoke(app, ["memory", "info", "postgresql://root@127.0.0.1:5432/test"])
+    assert r.exit_code == 1
+    assert "'psycopg' is not installed" in r.output and "pip install -e '.[postgres]'" in r.output
