@@ -59,11 +59,16 @@ def default_check(table: dict[str, Any], control: str, method: str) -> dict[str,
 
 
 def render(table: dict[str, Any], near: dict[str, Any], control: str, title: str) -> str:
-    names = list(table["methods"])
+    from frame_retrieval.methods.registry import list_methods
+
+    registered = list_methods()
+    names = sorted(table["methods"], key=lambda m: (m != control, registered.index(m) if m in registered else 999, m))
     units = {m: len(u) for m, u in table["units"].items()}
+    folds = any(u[2] is not None for us in table["units"].values() for u in us)
+    what = f"folds (seed {table['seeds']})" if folds else f"seeds ({', '.join(map(str, table['seeds']))})"
     lines = [f"## {title}", "",
              f"{'Synthetic (embedded world)' if table['synthetic'] else 'Real data'}; mean ± sample std over "
-             f"{max(units.values())} runs (seeds {table['seeds']}) or folds, percent.", "",
+             f"{max(units.values())} {what}, percent; a single run has no ± part.", "",
              "| Method | P@1 | Hit@5 | MRR | mAP | score ms (median) | runs |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for m in names:
         fig = table["methods"][m]
@@ -85,7 +90,7 @@ def render(table: dict[str, Any], near: dict[str, Any], control: str, title: str
         lines.append(f"| `{m}` | " + " | ".join(cells) + " |")
     lines += ["", "Default check (issue 13: higher P@1 than the control and no class lower by more than its std):", ""]
     for m in names:
-        if m == control or control not in table["methods"]:
+        if m == control or control not in table["methods"] or "oracle" in m:  # oracles are analysis, not candidates
             continue
         chk = default_check(table, control, m)
         losses = ", ".join(f"{k} {v:+.1f}" for k, v in chk["class_losses_beyond_std"].items()) or "none"
@@ -94,7 +99,8 @@ def render(table: dict[str, Any], near: dict[str, Any], control: str, title: str
     lines += ["", "Wrong top-1 answers that are near-misses (mean ± std over runs of the per-run fraction; pooled "
               "counts in brackets):", "", "| Method | " + " | ".join(CLASSES[1:]) + " | lacking family |",
               "| --- |" + " ---: |" * (len(CLASSES)) ]
-    for m, doc in near.items():
+    for m in sorted(near, key=lambda m: m != control):
+        doc = near[m]
         cells = []
         for cls in CLASSES[1:]:
             c = doc["per_class"].get(cls)

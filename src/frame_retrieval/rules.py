@@ -19,12 +19,14 @@ so exclusions and hedged weights (0.3-0.9) enter every rule the same way: as one
     mean as ``tau -> inf`` and to the minimum over terms as ``tau -> 0``: the score is about the weakest term.
     A hedged term's weakness costs less: lowering its weight from 1 to 0.3 raises the score by at most
     ``tau log(1/0.3)``.
-``cover`` (ours: evidence coverage, chosen from the near-miss errors; see docs/methods.md)
+``cover`` (ours: evidence coverage, aimed at the near-misses that win under ``mean``)
     ``n_cover + mean``, where ``n_cover = sum_{x >= 1/2} w / W`` is the weight share of the terms whose
     evidence says "yes" (``x >= 0.5``). It ranks first by how much of the query an object satisfies and only
     then by the paper's mean, so an object with every term above 0.5 always beats one that fails a term, however
-    confident it is on the rest: the failure mode of the near-misses that win under ``mean`` (two or more very
-    confident terms and one failed term). It is meaningful on calibrated scores (0.5 is then a probability).
+    confident it is on the rest (the failure mode issue 13 describes: two very confident terms and one failed
+    term). It is meaningful on calibrated scores (0.5 is then a probability). The measured near-miss analysis
+    (docs/benchmarks.md) found that the winning near-misses mostly do *not* fail a term at the probe level,
+    which is why this rule does not help.
 
 Calibration (``cal-*`` rules): per-probe Platt scaling, ``p = sigmoid(a * logit(s) + b)``, fitted per attribute by
 maximum likelihood on the labels of the validation split's objects (Platt's smoothed targets), with
