@@ -61,10 +61,16 @@ def fit_calibration(train: TrainingData, probes: Any, input_kind: str) -> PlattC
     if not val_ids:
         raise ValueError("Calibrated FRAME rules need a validation split (its objects' labels fit the Platt maps).")
     memo_key = (probes.hash, val_ids)
-    if memo_key in _CAL_MEMO:
-        return _CAL_MEMO[memo_key]
     probes_dir = train.resources.get("probes_dir")
     path = Path(probes_dir) / "calibration" / f"{input_kind}-{probes.hash[:16]}.json" if probes_dir else None
+    if memo_key in _CAL_MEMO:
+        # Fitted earlier in this process (e.g. for the same probes in another run folder): still leave the
+        # cached file beside this run's probes, as a first fit would.
+        cal = _CAL_MEMO[memo_key]
+        if path is not None and not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(path, cal.dumps())
+        return cal
     if path is not None and path.is_file():
         import json
 
