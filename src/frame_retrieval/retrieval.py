@@ -310,18 +310,21 @@ def query_memory(
 ) -> tuple[Answer, dict[str, Any], Scene]:
     """Decompose ``text`` with ``backend`` and answer it on a stored scene (the `frame query` command).
 
+    ``memory``: a memory folder, an SQLite file or a ``postgresql://`` URL (:func:`frame_retrieval.memory.db.open_store`).
+
     Uses the scene's stored score cache when it is valid for the probes; otherwise scores in memory (eager: all
     probes, the cache is not written back; use `frame probes cache` to ingest). ``decomposer_config`` goes to the
     backend (for ``"llm"``: ``base_url``, ``model``, ``timeout_s``, ``cache_dir``). Returns (answer, decomposition
     JSON, the scene), the scene for :func:`describe_object` / ``format_answer(answer, scene)``.
     """
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import open_reader
     from frame_retrieval.probes.model import ProbeSet
     from frame_retrieval.queries.base import get_decomposer
 
     decomposer = get_decomposer(backend, **dict(decomposer_config or {}))  # a bad backend/endpoint fails first
     probes = ProbeSet.load(probes_dir)
-    scene = MemoryStore(memory).load(scene_id)
+    with open_reader(memory) as store:
+        scene = store.load(scene_id)
     decomposition = decomposer.decompose(text)
     answer = retrieve(scene, probes, decomposition, top_k=top_k, lazy=lazy)
     answer = carry_note(answer, decomposition)

@@ -90,8 +90,8 @@ def build_resources(protocol: Any, store: Any, config: BenchConfig, probes_dir: 
 
     with contextlib.suppress(LLMConfigError):
         res["llm"] = LLMClient.from_config()
-    root = Path(protocol.memory_root) if protocol.memory_root is not None else None
-    if root is not None and (root / "world.json").exists():
+    root = protocol.memory_root
+    if isinstance(root, Path) and (root / "world.json").exists():
         from frame_retrieval.world import load_visual_text_tower
 
         res["visual_text_encoder"] = load_visual_text_tower(root)
@@ -143,7 +143,7 @@ def run_bench(
     Objects whose target status is unknown for a pair (``Pair.unknown``: real data with missing labels) are left
     out of that pair's ranking before scoring the metrics, so a method is neither rewarded nor punished for them.
     """
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import open_reader
     from frame_retrieval.methods.registry import get_method, get_spec
     from frame_retrieval.protocol import Protocol
 
@@ -152,7 +152,7 @@ def run_bench(
     protocol = Protocol.load(protocol_dir)
     if protocol.memory_root is None:
         raise ValueError(f"The protocol in {protocol_dir} records no memory root; rebuild it with `frame protocol build`.")
-    store = MemoryStore.open(protocol.memory_root)
+    store = open_reader(protocol.memory_root)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     resources = build_resources(protocol, store, cfg, out / "probes")

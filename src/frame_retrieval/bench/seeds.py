@@ -95,7 +95,7 @@ def near_miss_table(runs: Sequence[tuple[str | Path, str | Path]], methods: Sequ
         over the near-miss wrong answers, the family (category, size, material, ...) of the required attribute the
         near-miss lacks.
     """
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import open_reader
     from frame_retrieval.vocab import COMPOSITION_BY_NAME, FAMILY_OF
 
     out: dict[str, Any] = {}
@@ -108,7 +108,7 @@ def near_miss_table(runs: Sequence[tuple[str | Path, str | Path]], methods: Sequ
                 if f.meta.method != m or f.meta.split != split or f.meta.skipped or not f.rows:
                     continue
                 proto = _protocol_for(Path(d), proto_dir, f.meta.fold)
-                store = MemoryStore.open(proto.memory_root)
+                store = open_reader(proto.memory_root)
                 pairs = {(p.scene_id, p.composition): p for p in proto.pairs(split)}
                 unit: dict[str, list[int]] = defaultdict(lambda: [0, 0])
                 for r in f.rows:

@@ -39,11 +39,11 @@ def ensure_default_protocol(size: str, seed: int, progress: bool) -> Path:
         build_world(size, seed, world, progress=progress, force=True)  # type: ignore[arg-type]
     try:
         p = Protocol.load(proto)
-        from frame_retrieval.memory.store import MemoryStore
+        from frame_retrieval.memory.db import location_key, open_reader
 
-        if Path(str(p.memory_root)).resolve() != world.resolve():
+        if p.memory_root is None or location_key(p.memory_root) != location_key(world):
             raise ValueError("protocol built on another memory")
-        if p.memory_hash is not None and p.memory_hash != MemoryStore.open(world).content_hash():
+        if p.memory_hash is not None and p.memory_hash != open_reader(world).content_hash():
             raise ValueError("protocol built on an earlier version of the memory")
     except (ValueError, OSError):
         typer.echo(f"Building the protocol in {proto} ...", err=True)

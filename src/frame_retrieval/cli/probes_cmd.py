@@ -20,7 +20,9 @@ def train(
     out: Path = typer.Option(..., "--out", help="Output directory for probes.safetensors, manifest.json, report.json."),
     epochs: int = typer.Option(80, "--epochs", help="Training epochs (paper: 80)."),
     seed: int = typer.Option(0, "--seed", help="Base seed."),
-    memory: Path | None = typer.Option(None, "--memory", help="Memory root (default: the one the protocol records)."),
+    memory: str | None = typer.Option(
+        None, "--memory", help="Memory: a folder, an SQLite file or a postgresql:// URL (default: the protocol's)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
 ) -> None:
     """Train one probe per attribute on the protocol's asset-disjoint training pool; report validation AP."""
@@ -89,7 +91,7 @@ def report(
 
 @app.command("cache")
 def cache(
-    memory: Path = typer.Option(..., "--memory", help="Memory root."),
+    memory: str = typer.Option(..., "--memory", help="Memory: a folder, an SQLite file or a postgresql:// URL."),
     probes: Path = typer.Option(..., "--probes", help="Probe directory."),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:

@@ -16,7 +16,9 @@ app = typer.Typer(no_args_is_help=True)
 def build(
     out: Path = typer.Option(..., "--out", help="Directory to write the protocol files into."),
     world: Path | None = typer.Option(None, "--world", help="A world directory (= a scene memory root)."),
-    memory: Path | None = typer.Option(None, "--memory", help="A scene memory root (same as --world)."),
+    memory: str | None = typer.Option(
+        None, "--memory", help="A scene memory (same as --world): a folder, an SQLite file or a postgresql:// URL."
+    ),
     seed: int = typer.Option(0, "--seed", help="Split seed."),
     folds: int | None = typer.Option(
         None, "--folds", help="Build a k-fold protocol by house with K folds (small real sets, e.g. hssd-mini: 5)."
@@ -26,9 +28,9 @@ def build(
     """Build the protocol (split, training pool, pairs, query forms) from labelled scene memories."""
     from frame_retrieval.protocol import build_protocol
 
-    if world is not None and memory is not None and world != memory:
+    if world is not None and memory is not None and world != Path(memory):
         fail("Give either --world or --memory (they name the same thing), not two different directories.")
-    root = world if world is not None else memory
+    root: Path | str | None = world if world is not None else memory
     if root is None:
         fail("Missing the scene memories: pass --world DIR (a world built by `frame world build`) or --memory DIR.")
     check_out_dir(out)
@@ -51,7 +53,7 @@ def build(
     )
 
 
-def _build_kfold(root: Path, out: Path, folds: int, seed: int, val_scenes: int) -> None:
+def _build_kfold(root: Path | str, out: Path, folds: int, seed: int, val_scenes: int) -> None:
     from frame_retrieval.protocol.kfold import KFoldProtocol, build_kfold_protocol
 
     try:

@@ -12,7 +12,7 @@ from frame_retrieval.cli.common import fail, print_json
 
 def query(
     text: str = typer.Argument(..., help="The query (with --backend oracle: a composition name)."),
-    memory: Path = typer.Option(..., "--memory", help="Memory root."),
+    memory: str = typer.Option(..., "--memory", help="Memory: a folder, an SQLite file or a postgresql:// URL."),
     probes: Path = typer.Option(..., "--probes", help="Probe directory."),
     scene: str = typer.Option(..., "--scene", help="Scene id."),
     top: int = typer.Option(5, "--top", help="How many objects to print."),

@@ -16,7 +16,9 @@ DEFAULT_PORT = 8000
 
 
 def serve(
-    memory: Path = typer.Option(..., "--memory", help="Memory root (memory.json + scenes/)."),
+    memory: str = typer.Option(
+        ..., "--memory", help="Memory: a folder (memory.json + scenes/), an SQLite file or a postgresql:// URL."
+    ),
     probes: Path = typer.Option(..., "--probes", help="Probe directory (from `frame probes train`)."),
     host: str = typer.Option(
         DEFAULT_HOST, "--host", help="Address to bind. Default: this machine only; 0.0.0.0 exposes it to the network."

@@ -1116,10 +1116,56 @@ def open_store(location: str | os.PathLike[str]) -> DbStore | MemoryStore:
     if path.is_dir() and not (path / DB_NAME).exists():
         raise _fail(
             str(path), "", f"holds no memory (neither {DB_NAME} nor {INDEX_NAME})",
-            "point at a memory: an SQLite file, a folder made by `frame world build` / `frame import`, or a "
-            "postgresql:// URL",
+            fix(
+                "point at a memory: an SQLite file, a folder made by `frame world build` / `frame import`, or a "
+                "postgresql:// URL",
+                "point --memory at an existing memory root (a folder made by `frame world build --out DIR` or "
+                "`frame import ... --out DIR`), an SQLite memory file or a postgresql:// URL",
+            ),
         )
     return DbStore.open(path)
+
+
+def memory_location(value: str | os.PathLike[str]) -> str | Path:
+    """A memory location as the caller gave it: a ``postgresql://`` URL kept verbatim (a ``Path`` would fold its
+    ``//``), anything else a :class:`~pathlib.Path`. CLI options take ``--memory`` as text and pass it through this."""
+    text = os.fspath(value)
+    return text if is_postgres_location(text) else Path(text)
+
+
+def location_key(value: str | os.PathLike[str]) -> str:
+    """The location to record as provenance (``protocol.json``) and to compare: a path made absolute, a
+    ``postgresql://`` URL without its password (give passwords through ``PGPASSWORD`` or ``~/.pgpass``)."""
+    loc = memory_location(value)
+    if isinstance(loc, Path):
+        return str(loc.resolve())
+    parts = urlsplit(loc)
+    if parts.password is None:
+        return loc
+    host = parts.hostname or ""
+    netloc = (f"{parts.username}@" if parts.username else "") + host + (f":{parts.port}" if parts.port else "")
+    return urlunsplit((parts.scheme, netloc, parts.path, parts.query, parts.fragment))
+
+
+def open_reader(location: str | os.PathLike[str]) -> DbStore | MemoryStore:
+    """:func:`open_store` for the commands that read a memory (protocol build, probes, bench, query, search, serve):
+    one entry point, so an SQLite file, a ``postgresql://`` URL and a memory folder all work. A file that is not an
+    SQLite database gets the folder store's error (``is a file, not a memory root``)."""
+    loc = memory_location(location)
+    if isinstance(loc, Path) and loc.is_file() and not _is_sqlite_file(loc):
+        return MemoryStore(loc)  # raises the folder store's error for a file
+    return open_store(loc)
+
+
+def is_memory(location: str | os.PathLike[str]) -> bool:
+    """True when ``location`` looks like a memory without opening it: a ``postgresql://`` URL, an SQLite file, or a
+    folder holding ``memory.db`` or ``memory.json``."""
+    loc = memory_location(location)
+    if isinstance(loc, str):
+        return True
+    if loc.is_dir():
+        return (loc / DB_NAME).is_file() or (loc / INDEX_NAME).is_file()
+    return _is_sqlite_file(loc)
 
 
 def create_store(location: str | os.PathLike[str], meta: Mapping[str, Any] | None = None) -> DbStore:
@@ -1241,7 +1287,11 @@ __all__ = [
     "describe_store",
     "export_folder",
     "import_folder",
+    "is_memory",
     "is_postgres_location",
+    "location_key",
     "memory_content_hash",
+    "memory_location",
+    "open_reader",
     "open_store",
 ]

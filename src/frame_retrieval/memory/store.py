@@ -1114,6 +1114,15 @@ class MemoryStore:
         store.reindex(progress=progress)
         return store
 
+    def close(self) -> None:
+        """Nothing to release (files are opened per call); here so a folder and a :class:`DbStore` close alike."""
+
+    def __enter__(self) -> MemoryStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def __repr__(self) -> str:
         return f"MemoryStore({str(self.root)!r}, {len(self)} scenes)"
 

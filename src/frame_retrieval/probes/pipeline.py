@@ -68,15 +68,19 @@ def collect_inputs(
     return np.concatenate(xs), np.concatenate(ys), encoders
 
 
-def _memory_root(protocol: Any, protocol_dir: Path, memory: str | os.PathLike[str] | None) -> Path:
+def _memory_root(protocol: Any, protocol_dir: Path, memory: str | os.PathLike[str] | None) -> Path | str:
+    from frame_retrieval.memory.db import memory_location
+
     if memory is not None:
-        return Path(memory)
-    root = protocol.memory_root
-    if root is None:
+        return memory_location(memory)
+    recorded = protocol.memory_root
+    if recorded is None:
         raise ValueError(
             f"The protocol in {protocol_dir} records no memory root; pass the memory directory explicitly (--memory DIR)."
         )
-    root = Path(root)
+    root = memory_location(recorded)
+    if isinstance(root, str):  # a postgresql:// URL
+        return root
     if not root.is_absolute() and not root.exists() and (protocol_dir / root).exists():
         root = protocol_dir / root
     return root
@@ -98,7 +102,7 @@ def train_from_protocol(
     Returns:
         (the probes, the report dict).
     """
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import location_key, open_reader
     from frame_retrieval.probes.report import probe_report
     from frame_retrieval.probes.train import train_probes
     from frame_retrieval.protocol.model import Protocol
@@ -108,7 +112,7 @@ def train_from_protocol(
     pdir = Path(protocol_dir)
     protocol = Protocol.load(pdir)
     root = _memory_root(protocol, pdir, memory)
-    store = MemoryStore(root)
+    store = open_reader(root)
     pool = protocol.train_pool
     splits = protocol.splits
     train_ids = [s for s in splits["train"] if s in pool]
@@ -126,7 +130,7 @@ def train_from_protocol(
         encoders=encoders,
         extra={
             "protocol": str(pdir.resolve()),
-            "memory_root": str(root.resolve()),
+            "memory_root": location_key(root),
             "memory_hash": protocol.memory_hash,
             "n_train_objects": int(X.shape[0]),
             "n_train_scenes": len(train_ids),
@@ -154,11 +158,11 @@ def cache_memory(
     Returns ``{"scenes": n, "objects": n, "computed": scenes whose cache was not already valid}``.
     """
     from frame_retrieval._progress import progress_iter
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import open_reader
     from frame_retrieval.probes.cache import cache_status, ensure_cache
 
     probes = ProbeSet.load(probes_dir)
-    store = MemoryStore(memory)
+    store = open_reader(memory)
     ids = list(scene_ids) if scene_ids is not None else store.scene_ids()
     n_obj = 0
     to_save = []  # every scene is read and scored before any is written: a bad scene leaves the memory untouched

@@ -33,6 +33,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from frame_retrieval.memory.db import location_key
 from frame_retrieval.memory.model import Scene
 from frame_retrieval.protocol.model import (
     FORMATS,
@@ -354,7 +355,7 @@ def build_protocol_from_scenes(
     memory_meta = dict(memory_meta or {})
     synthetic = bool(memory_meta.get("synthetic", False)) or any(i.synthetic for i in infos.values())
     memory = {
-        "root": str(Path(memory_root).resolve()) if memory_root is not None else None,
+        "root": location_key(memory_root) if memory_root is not None else None,
         "content_hash": memory_hash,
         "synthetic": synthetic,
         "meta": _json_scalar_items(memory_meta),
@@ -393,39 +394,46 @@ def _protocol_hash(meta: dict[str, Any], pairs: list[Pair], forms: dict[str, Any
 
 
 def _open_store(memory_root: str | Path) -> Any:
-    try:
-        from frame_retrieval.memory.store import MemoryStore
-    except ImportError as e:  # pragma: no cover - the store module ships with the package
-        raise ProtocolError(f"The scene memory store is unavailable ({e}).") from e
-    opener = getattr(MemoryStore, "open", None)
-    return opener(memory_root) if callable(opener) else MemoryStore(memory_root)
+    from frame_retrieval.memory.db import is_postgres_location, open_reader
+
+    if not is_postgres_location(str(memory_root)) and not Path(memory_root).exists():
+        raise ProtocolError(
+            f"Memory root {str(memory_root)!r} does not exist. Build a world first: frame world build --size small "
+            "--out DIR (or point at an SQLite memory file or a postgresql:// URL)"
+        )
+    return open_reader(memory_root)
 
 
 def build_protocol(memory_root: str | Path, out: str | Path, seed: int = 0, **kwargs: Any) -> Path:
-    """Build the protocol from a scene memory root (a world dir) and write it to ``out``; returns ``out``.
+    """Build the protocol from a scene memory (a world dir, a memory folder, an SQLite file or a ``postgresql://``
+    URL: see :func:`frame_retrieval.memory.db.open_store`) and write it to ``out``; returns ``out``.
 
     ``kwargs`` go to :func:`build_protocol_from_scenes` (``sizes``, ``max_attempts``, ``compositions``).
     """
-    root = Path(memory_root)
-    if not root.is_dir():
-        raise ProtocolError(
-            f"Memory root {str(root)!r} does not exist. Build a world first: frame world build --size small --out DIR"
-        )
-    store = _open_store(root)
+    from frame_retrieval.memory.db import memory_location
+
+    root = memory_location(memory_root)
     from frame_retrieval._progress import progress_iter
 
-    ids = list(store.scene_ids())
-    if not ids:
-        raise ProtocolError(f"Memory root {str(root)!r} holds no scenes.")
-    infos = (
-        SceneInfo.from_scene(sc)
-        for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(ids), leave=True)
-    )
-    content_hash = store.content_hash() if hasattr(store, "content_hash") else None
-    meta = dict(getattr(store, "meta", {}) or {})
-    protocol = build_protocol_from_scenes(
-        infos, seed, memory_root=root, memory_hash=content_hash, memory_meta=meta, **kwargs
-    )
+    store = _open_store(root)
+    try:
+        ids = list(store.scene_ids())
+        if not ids:
+            raise ProtocolError(f"Memory root {str(root)!r} holds no scenes.")
+        infos = (
+            SceneInfo.from_scene(sc)
+            for sc in progress_iter(store.iter_scenes(), "protocol build: reading scenes", "scene", total=len(ids),
+                                    leave=True)
+        )
+        content_hash = store.content_hash() if hasattr(store, "content_hash") else None
+        meta = dict(getattr(store, "meta", {}) or {})
+        protocol = build_protocol_from_scenes(
+            infos, seed, memory_root=root, memory_hash=content_hash, memory_meta=meta, **kwargs
+        )
+    finally:
+        close = getattr(store, "close", None)
+        if callable(close):
+            close()
     return protocol.save(out)
 
 

@@ -41,6 +41,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from frame_retrieval.memory.db import location_key
 from frame_retrieval.memory.model import Scene
 from frame_retrieval.protocol.build import (
     RULES,
@@ -151,9 +152,11 @@ class KFoldProtocol:
         return int(self.meta["folds"])
 
     @property
-    def memory_root(self) -> Path | None:
+    def memory_root(self) -> Path | str | None:
+        from frame_retrieval.memory.db import memory_location
+
         root = self.meta["memory"].get("root")
-        return Path(root) if root else None
+        return memory_location(root) if root else None
 
     def fold_dir(self, k: int) -> Path:
         """The folder of fold ``k`` (only for a saved / loaded protocol)."""
@@ -360,7 +363,7 @@ def build_kfold_protocol_from_scenes(
     groups = assign_folds(infos, folds, seed)
     memory_meta = dict(memory_meta or {})
     memory = {
-        "root": str(Path(memory_root).resolve()) if memory_root is not None else None,
+        "root": location_key(memory_root) if memory_root is not None else None,
         "content_hash": memory_hash,
         "synthetic": bool(memory_meta.get("synthetic", False)) or any(i.synthetic for i in infos.values()),
         "meta": _json_scalar_items(memory_meta),
@@ -410,15 +413,15 @@ def build_kfold_protocol(
 
     ``kwargs`` go to :func:`build_kfold_protocol_from_scenes` (``val_scenes``, ``min_positives``, ``compositions``).
     """
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import is_postgres_location, memory_location, open_reader
 
-    root = Path(memory_root)
-    if not (root / "memory.json").is_file():
+    root = memory_location(memory_root)
+    if not is_postgres_location(str(root)) and not Path(root).exists():
         raise ProtocolError(
-            f"{root} is not a memory root (no memory.json). Import one first: frame import hssd-mini --scenes DIR "
+            f"{root} is not a memory (nothing there). Import one first: frame import hssd-mini --scenes DIR "
             "--captions FILE --out DIR"
         )
-    store = MemoryStore.open(root)
+    store = open_reader(root)
     if not store.scene_ids():
         raise ProtocolError(f"Memory root {root} holds no scenes.")
     from frame_retrieval._progress import progress_iter

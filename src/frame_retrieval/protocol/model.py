@@ -147,10 +147,13 @@ class Protocol:
         return {k: list(v) for k, v in self.meta["train_pool"].items()}
 
     @property
-    def memory_root(self) -> Path | None:
-        """The scene memory root the protocol was built from (None when built from in-memory scenes)."""
+    def memory_root(self) -> Path | str | None:
+        """The scene memory the protocol was built from (None when built from in-memory scenes): a path, or a
+        ``postgresql://`` URL as text (see :func:`frame_retrieval.memory.db.memory_location`)."""
+        from frame_retrieval.memory.db import memory_location
+
         root = self.meta["memory"].get("root")
-        return Path(root) if root else None
+        return memory_location(root) if root else None
 
     @property
     def memory_hash(self) -> str | None:

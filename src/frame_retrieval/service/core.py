@@ -82,7 +82,8 @@ class FrameService:
     """A memory and a probe set held in RAM, answering FRAME queries (the engine behind ``frame serve``).
 
     Args:
-        memory_dir: a memory root (``memory.json`` + ``scenes/``), see :class:`frame_retrieval.memory.MemoryStore`.
+        memory_dir: a memory: a folder (``memory.json`` + ``scenes/``), an SQLite file or a ``postgresql://`` URL, see
+            :func:`frame_retrieval.memory.db.open_store`.
         probes_dir: a probe directory written by ``frame probes train`` (:meth:`frame_retrieval.probes.ProbeSet.load`).
         decomposer: the default decomposer backend (``"lexicon"``, ``"llm"`` or ``"oracle"``); a request may name another.
         llm_config: keyword arguments for the ``llm`` backend (``base_url``, ``model``, ``timeout_s``, ``cache_dir``,
@@ -105,20 +106,21 @@ class FrameService:
         write_caches: bool = False,
         progress: bool = True,
     ) -> None:
-        from frame_retrieval.memory.store import MemoryStore
+        from frame_retrieval.memory.db import is_memory, memory_location, open_reader
         from frame_retrieval.probes.cache import cache_status, ensure_cache
         from frame_retrieval.probes.model import ProbeSet
 
         self.default_backend = self._check_backend(decomposer, field="decomposer")
         self.llm_config = dict(llm_config or {})
-        self.memory_dir = Path(memory_dir)
+        self.memory_dir = memory_location(memory_dir)
         self.probes_dir = Path(probes_dir)
-        if not (self.memory_dir / "memory.json").is_file():
+        if not is_memory(self.memory_dir):
             raise FileNotFoundError(
-                f"{str(self.memory_dir)!r} is not a memory root (no memory.json). Point --memory at a folder made by "
-                "`frame world build` or `frame import ...`."
+                f"{str(self.memory_dir)!r} is not a memory root (no memory.json or memory.db, not an SQLite file). "
+                "Point --memory at a folder made by `frame world build` or `frame import ...`, an SQLite memory "
+                "(`frame memory import`) or a postgresql:// URL."
             )
-        self.store = MemoryStore.open(self.memory_dir)
+        self.store = open_reader(self.memory_dir)
         self.probes = ProbeSet.load(self.probes_dir)
         self.scenes: dict[str, Scene] = {}
         self.cache_origin: dict[str, str] = {}  # scene id -> "disk" (valid stored cache) or "computed"

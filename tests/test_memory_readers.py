@@ -1,0 +1,181 @@
+"""Every reader of a memory goes through one entry point (``frame_retrieval.memory.db.open_reader``): the protocol
+build, ``frame query`` / ``query_memory``, the service and the probes' cache read a memory folder, an SQLite file and
+a PostgreSQL memory alike, and give the same answers from each (real SQLite files, a real PostgreSQL server).
+
+PostgreSQL tests follow ``tests/test_memory_db.py``: they skip with a message saying how to run them when no server
+is reachable, and fail instead when ``FRAME_REQUIRE_POSTGRES=1`` (set by ``.ci/run``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from frame_retrieval.cli.main import app
+from frame_retrieval.memory import MemoryStore
+from frame_retrieval.memory.db import (
+    DbStore,
+    export_folder,
+    import_folder,
+    is_memory,
+    location_key,
+    memory_location,
+    open_reader,
+)
+from frame_retrieval.probes import ProbeSet
+from frame_retrieval.protocol import Protocol, build_protocol
+from frame_retrieval.queries.base import get_decomposer
+from frame_retrieval.retrieval import query_memory, retrieve
+from frame_retrieval.service import create_app
+from frame_retrieval.vocab import ATTRIBUTES
+from test_memory_db import PG_SKIP_MESSAGE, _pg_base
+
+runner = CliRunner()
+#: The scenes every protocol query is answered on (two test scenes of the small world).
+N_SCENES = 2
+
+
+@pytest.fixture(scope="module")
+def probes_dir(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Random (untrained) probes over every attribute that fit the small world's visual embeddings: the answers
+    only have to agree between engines, not be good."""
+    d_vis = MemoryStore(small_world).load(MemoryStore(small_world).scene_ids()[0]).arrays["visual"].shape[1]
+    rng = np.random.default_rng(0)
+    k = len(ATTRIBUTES)
+    params = {
+        "W1": rng.normal(size=(k, d_vis, 8)) * 0.05,
+        "b1": rng.normal(size=(k, 8)) * 0.1,
+        "W2": rng.normal(size=(k, 8, 4)),
+        "b2": np.zeros((k, 4)),
+        "W3": rng.normal(size=(k, 4, 1)),
+        "b3": np.zeros((k, 1)),
+    }
+    out = tmp_path_factory.mktemp("reader-probes") / "probes"
+    ProbeSet(attributes=list(ATTRIBUTES), input_kind="vis", params=params).save(out)
+    return out
+
+
+@pytest.fixture(scope="module", params=["sqlite", "postgresql"])
+def db_memory(request: pytest.FixtureRequest, small_world: Path, tmp_path_factory: pytest.TempPathFactory
+              ) -> Iterator[str]:
+    """The small world copied into a database memory on the engine of the parameter (an SQLite file, or a
+    PostgreSQL schema of its own, dropped at teardown); yields its location as text."""
+    if request.param == "sqlite":
+        loc = str(tmp_path_factory.mktemp("reader-sqlite") / "memory.db")
+        import_folder(small_world, loc).close()
+        yield loc
+        return
+    base, why = _pg_base()
+    if base is None:
+        msg = PG_SKIP_MESSAGE.format(why=why)
+        if os.environ.get("FRAME_REQUIRE_POSTGRES") == "1":
+            pytest.fail(msg)
+        pytest.skip(msg)
+    schema = f"frame_test_{uuid.uuid4().hex[:12]}"
+    loc = f"{base}?schema={schema}"
+    import_folder(small_world, loc).close()
+    yield loc
+    import psycopg
+
+    with psycopg.connect(base, autocommit=True) as conn:
+        conn.execute(f'DROP SCHEMA IF EXISTS "{schema}" CASCADE')
+
+
+def _protocol_files(d: Path) -> dict[str, Any]:
+    doc = json.loads((d / "protocol.json").read_text())
+    root = doc["memory"].pop("root")
+    return {"protocol": doc, "root": root, "pairs": (d / "pairs.jsonl").read_bytes(),
+            "queries": (d / "queries.json").read_bytes()}
+
+
+def test_locations_keep_urls_whole() -> None:
+    url = "postgresql://me:secret@127.0.0.1:5432/test?schema=s1"
+    assert memory_location(url) == url  # a Path would fold the '//'
+    assert location_key(url) == "postgresql://me@127.0.0.1:5432/test?schema=s1"  # no password in provenance
+    assert location_key("postgresql://me@h/test") == "postgresql://me@h/test"
+    assert memory_location("some/dir") == Path("some/dir")
+    assert location_key("some/dir") == str(Path("some/dir").resolve())
+
+
+def test_protocol_build_reads_every_engine_alike(small_world: Path, small_protocol: Path, db_memory: str,
+                                                 tmp_path: Path) -> None:
+    out = build_protocol(db_memory, tmp_path / "protocol", seed=0)
+    got, want = _protocol_files(out), _protocol_files(small_protocol)
+    assert got["root"] == location_key(db_memory) and want["root"] == str(small_world.resolve())
+    assert got["protocol"] == want["protocol"]  # same splits, pool, counts and memory content hash
+    assert got["pairs"] == want["pairs"] and got["queries"] == want["queries"]
+    assert memory_location(Protocol.load(out).memory_root or "") == memory_location(location_key(db_memory))
+    # the CLI takes the location as text (a postgresql:// URL must reach the store unchanged)
+    r = runner.invoke(app, ["protocol", "build", "--memory", db_memory, "--out", str(tmp_path / "cli-protocol")])
+    assert r.exit_code == 0, r.output
+    assert _protocol_files(tmp_path / "cli-protocol")["pairs"] == want["pairs"]
+
+
+def test_every_protocol_query_gets_the_same_answer(small_world: Path, small_protocol: Path, probes_dir: Path,
+                                                   db_memory: str, tmp_path: Path) -> None:
+    protocol = Protocol.load(small_protocol)
+    texts = [f.text for forms in protocol.queries.values() for f in forms]
+    assert len(texts) == 600
+    decomposer = get_decomposer("lexicon")
+    decompositions = [decomposer.decompose(t) for t in texts]
+    probes = ProbeSet.load(probes_dir)
+    with open_reader(db_memory) as store:
+        assert isinstance(store, DbStore)
+        exported = export_folder(store, tmp_path / "export")
+    folder = MemoryStore(small_world)
+    scene_ids = protocol.splits["test"][:N_SCENES]
+    for sid in scene_ids:
+        with open_reader(db_memory) as store:
+            db_scene = store.load(sid)
+        want_scene, exp_scene = folder.load(sid), MemoryStore(exported).load(sid)
+        for dec in decompositions:
+            want = retrieve(want_scene, probes, dec, top_k=10).to_json()
+            assert want["ranked"], "every protocol query ranks something"
+            assert retrieve(db_scene, probes, dec, top_k=10).to_json() == want
+            assert retrieve(exp_scene, probes, dec, top_k=10).to_json() == want
+    # the library entry point and the CLI, one query per composition on the first scene
+    sid = scene_ids[0]
+    for forms in protocol.queries.values():
+        text = forms[0].text
+        a_db, dec_db, _ = query_memory(db_memory, probes_dir, sid, text, top_k=5)
+        a_f, dec_f, _ = query_memory(small_world, probes_dir, sid, text, top_k=5)
+        assert a_db.to_json() == a_f.to_json() and dec_db == dec_f
+    for forms in list(protocol.queries.values())[:10]:
+        args = ["query", forms[0].text, "--probes", str(probes_dir), "--scene", sid, "--json"]
+        r_db = runner.invoke(app, [*args, "--memory", db_memory])
+        r_f = runner.invoke(app, [*args, "--memory", str(small_world)])
+        assert r_db.exit_code == 0 and r_f.exit_code == 0, r_db.output + r_f.output
+        assert json.loads(r_db.output) == json.loads(r_f.output)
+
+
+def test_service_and_probes_read_a_database_memory(small_world: Path, probes_dir: Path, db_memory: str) -> None:
+    from fastapi.testclient import TestClient
+
+    assert is_memory(db_memory) and is_memory(small_world)
+    answers = []
+    for memory in (db_memory, str(small_world)):
+        client = TestClient(create_app(memory, probes_dir))
+        h = client.get("/health").json()
+        assert h["n_scenes"] == len(MemoryStore(small_world).scene_ids())
+        r = client.post("/query", json={"query": "a wooden chair", "scene_id": "house_000", "top_k": 5})
+        assert r.status_code == 200, r.text
+        answers.append(r.json())
+    assert answers[0] == answers[1]
+
+
+def test_a_file_that_is_no_memory_is_named(tmp_path: Path) -> None:
+    bad = tmp_path / "notes.txt"
+    bad.write_text("hello")
+    assert not is_memory(bad) and not is_memory(tmp_path)
+    with pytest.raises(ValueError, match="is a file, not a memory root"):
+        open_reader(bad)
+    with pytest.raises(ValueError, match="holds no memory"):
+        open_reader(tmp_path)
