@@ -65,6 +65,48 @@ def test_ties_are_broken_by_row_index() -> None:
     assert list(rank(np.array([0.2, 0.2, 0.2]))) == [0, 1, 2]
 
 
+def _full_sort(scores: np.ndarray) -> np.ndarray:
+    """The reference order: score descending, ties by row ascending, NaN last (one full sort)."""
+    s = np.asarray(scores, dtype=np.float64)
+    return np.lexsort((np.arange(s.shape[0]), -s))
+
+
+def test_top_k_by_partial_selection_equals_the_full_sort() -> None:
+    rng = np.random.default_rng(7)
+    checked_cut_ties = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 400))
+        levels = int(rng.integers(1, 12))  # few distinct values: many ties, also across the cut
+        scores = rng.integers(0, levels, size=n).astype(np.float64) / max(levels - 1, 1)
+        if trial % 5 == 0:
+            scores = rng.random(n)  # distinct values
+        if trial % 7 == 0:
+            scores[rng.random(n) < 0.1] = np.nan
+        if trial % 11 == 0:
+            scores[rng.random(n) < 0.2] = -0.0  # equal to 0.0 for ordering
+        full = _full_sort(scores)
+        for k in {1, 2, 5, int(rng.integers(1, n + 1)), n, n + 3}:
+            got = rank(scores, k)
+            assert np.array_equal(got, full[: min(k, n)]), (trial, n, k)
+            if k < n and scores[full[k - 1]] == scores[full[k]]:
+                checked_cut_ties += 1
+    assert checked_cut_ties > 50  # the hard case (equal scores on both sides of the cut) was exercised
+    r = rng.random(50)
+    assert np.array_equal(rank(r), _full_sort(r)) and np.array_equal(rank(r, None), _full_sort(r))
+    with pytest.raises(ValueError, match="positive integer"):
+        rank(np.zeros(3), 0)
+
+
+def test_top_k_answers_equal_the_full_ranking_cut(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    scores = rng.integers(0, 4, size=(500, len(COLS))).astype(np.float32) / 3  # heavy ties in the weighted sum
+    ids = [f"o{i}" for i in range(500)]
+    d = D(weights={"cat_chair": 1.0, "mat_wood": 0.5}, exclusions={"mat_metal": 0.25})
+    full = answer_from_scores(scores, COLS, ids, d)
+    for k in (1, 5, 37, 499, 500, 900):
+        assert answer_from_scores(scores, COLS, ids, d, top_k=k).ranked == full.ranked[:k]
+
+
 def test_empty_weights_rank_nothing() -> None:
     a = answer_from_scores(S, COLS, IDS, D())
     assert a.ranked == [] and a.note == NOTE_NOTHING_RECOGNISED

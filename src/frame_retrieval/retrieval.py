@@ -5,7 +5,8 @@ score(o, q) = sum_a w_a s_a(o) / sum_a w_a   (section 4 of the paper).
 Our extension, negation: each excluded attribute ``e`` with weight ``w_e`` adds ``w_e (1 - s_e(o))`` to the
 numerator and ``w_e`` to the denominator. With no exclusion this is exactly the paper's rule.
 
-Ranking is deterministic: score descending, ties broken by row index (the scene's object order).
+Ranking is deterministic: score descending, ties broken by row index (the scene's object order). A top-k answer
+selects the k best by partial selection (``argpartition``) and sorts only those (:func:`rank`).
 """
 
 from __future__ import annotations
@@ -139,10 +140,32 @@ def score_objects(S: np.ndarray, columns: Sequence[str], decomposition: Decompos
     return out
 
 
-def rank(scores: np.ndarray) -> np.ndarray:
-    """Row indices ``[n]`` by score descending, ties by row index ascending (deterministic)."""
+def rank(scores: np.ndarray, k: int | None = None) -> np.ndarray:
+    """Row indices by score descending, ties by row index ascending (deterministic): all ``[n]`` of them, or with
+    ``k`` the first ``min(k, n)`` of that same order.
+
+    With ``k`` smaller than ``n`` the k best are found by partial selection (``argpartition``, linear time) and only
+    those are sorted, instead of sorting every score: the answer is identical to ``rank(scores)[:k]``, ties at the
+    cut included (the lowest rows among equal scores are kept). A NaN score ranks after every number, as in the full
+    sort.
+    """
     scores = np.asarray(scores, dtype=np.float64)
-    order: np.ndarray = np.lexsort((np.arange(scores.shape[0]), -scores))
+    n = scores.shape[0]
+    keys = -scores
+    if k is None or k >= n:
+        order: np.ndarray = np.lexsort((np.arange(n), keys))
+        return order
+    if k < 1:
+        raise ValueError(f"k must be a positive integer or None; got {k!r}.")
+    part = np.argpartition(keys, k - 1)[:k]  # the k smallest keys; which of several equal ones at the cut is open
+    cut = keys[part].max()
+    if np.isnan(cut):  # fewer than k numbers: NaNs reach the top k, rare enough for the full sort
+        order = np.lexsort((np.arange(n), keys))[:k]
+        return order
+    sure = part[keys[part] < cut]  # every key below the cut is among the k smallest
+    at_cut = np.flatnonzero(keys == cut)[: k - sure.shape[0]]  # ties at the cut: the lowest rows, as the full sort
+    sel = np.concatenate([sure, at_cut])
+    order = sel[np.lexsort((sel, keys[sel]))]
     return order
 
 
@@ -168,9 +191,7 @@ def answer_from_scores(
         notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
         return Answer(ranked=[], dropped=dropped, note="; ".join(notes), scene_id=scene_id)
     scores = score_objects(S, columns, decomposition)
-    order = rank(scores)
-    if top_k is not None:
-        order = order[:top_k]
+    order = rank(scores, top_k)
     col = {a: j for j, a in enumerate(columns)}
     used = list(weights) + [a for a in exclusions if a not in weights]
     used_idx = [col[a] for a in used]
