@@ -43,11 +43,11 @@ runner = CliRunner()
 N_SCENES = 2
 
 
-@pytest.fixture(scope="module")
-def probes_dir(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Random (untrained) probes over every attribute that fit the small world's visual embeddings: the answers
-    only have to agree between engines, not be good."""
-    d_vis = MemoryStore(small_world).load(MemoryStore(small_world).scene_ids()[0]).arrays["visual"].shape[1]
+def random_probes(small_world: Path, out: Path) -> Path:
+    """Random (untrained) probes over every attribute that fit the small world's visual embeddings, saved in
+    ``out``: the answers only have to agree between engines, not be good."""
+    folder = MemoryStore(small_world)
+    d_vis = folder.load(folder.scene_ids()[0]).arrays["visual"].shape[1]
     rng = np.random.default_rng(0)
     k = len(ATTRIBUTES)
     params = {
@@ -58,18 +58,16 @@ def probes_dir(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> P
         "W3": rng.normal(size=(k, 4, 1)),
         "b3": np.zeros((k, 1)),
     }
-    out = tmp_path_factory.mktemp("reader-probes") / "probes"
     ProbeSet(attributes=list(ATTRIBUTES), input_kind="vis", params=params).save(out)
     return out
 
 
-@pytest.fixture(scope="module", params=["sqlite", "postgresql"])
-def db_memory(request: pytest.FixtureRequest, small_world: Path, tmp_path_factory: pytest.TempPathFactory
-              ) -> Iterator[str]:
-    """The small world copied into a database memory on the engine of the parameter (an SQLite file, or a
-    PostgreSQL schema of its own, dropped at teardown); yields its location as text."""
-    if request.param == "sqlite":
-        loc = str(tmp_path_factory.mktemp("reader-sqlite") / "memory.db")
+def database_copy(engine: str, small_world: Path, tmp: Path) -> Iterator[str]:
+    """The small world copied into a database memory on ``engine`` (an SQLite file under ``tmp``, or a PostgreSQL
+    schema of its own, dropped afterwards); yields its location as text. Skips (or, with FRAME_REQUIRE_POSTGRES=1,
+    fails) without a PostgreSQL server."""
+    if engine == "sqlite":
+        loc = str(tmp / "memory.db")
         import_folder(small_world, loc).close()
         yield loc
         return
@@ -87,6 +85,18 @@ def db_memory(request: pytest.FixtureRequest, small_world: Path, tmp_path_factor
 
     with psycopg.connect(base, autocommit=True) as conn:
         conn.execute(f'DROP SCHEMA IF EXISTS "{schema}" CASCADE')
+
+
+@pytest.fixture(scope="module")
+def probes_dir(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return random_probes(small_world, tmp_path_factory.mktemp("reader-probes") / "probes")
+
+
+@pytest.fixture(scope="module", params=["sqlite", "postgresql"])
+def db_memory(request: pytest.FixtureRequest, small_world: Path, tmp_path_factory: pytest.TempPathFactory
+              ) -> Iterator[str]:
+    """The small world in a database memory on the engine of the parameter; yields its location as text."""
+    yield from database_copy(request.param, small_world, tmp_path_factory.mktemp("reader-db"))
 
 
 def _protocol_files(d: Path) -> dict[str, Any]:

@@ -307,16 +307,23 @@ def carry_note(answer: Answer, decomposition: DecompositionLike) -> Answer:
     """
     from dataclasses import replace
 
+    note = carried_note(answer.note, bool(answer.ranked), decomposition)
+    return answer if note == answer.note else replace(answer, note=note)
+
+
+def carried_note(note: str, ranked: bool, decomposition: DecompositionLike) -> str:
+    """The note of an answer (``ranked``: whether it ranks anything) with the decomposition's note carried in, as
+    :func:`carry_note` does (also for a cross-scene search answer)."""
     from frame_retrieval.queries.lexicon import NOTE_TARGET_UNKNOWN
 
-    note = str(getattr(decomposition, "note", "") or "")
-    if not note or note in answer.note:
-        return answer
-    if not answer.ranked:
-        return replace(answer, note=f"{answer.note} ({note})" if answer.note else note)
-    if note.startswith(NOTE_TARGET_UNKNOWN):
-        return replace(answer, note=f"{note}; {answer.note}" if answer.note else note)
-    return answer
+    dnote = str(getattr(decomposition, "note", "") or "")
+    if not dnote or dnote in note:
+        return note
+    if not ranked:
+        return f"{note} ({dnote})" if note else dnote
+    if dnote.startswith(NOTE_TARGET_UNKNOWN):
+        return f"{dnote}; {note}" if note else dnote
+    return note
 
 
 def query_memory(

@@ -17,6 +17,7 @@ from frame_retrieval.cli import (
     probes_cmd,
     protocol_cmd,
     query_cmd,
+    search_cmd,
     serve_cmd,
     world_cmd,
 )
@@ -69,6 +70,7 @@ app.add_typer(memory_cmd.app, name="memory", help="Inspect, check, vacuum, expor
 app.add_typer(bench_cmd.app, name="bench", help="Run the paper's evaluation end to end.")
 decompose_cmd.register(app)
 query_cmd.register(app)
+search_cmd.register(app)
 serve_cmd.register(app)
 
 

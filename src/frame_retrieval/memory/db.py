@@ -717,6 +717,56 @@ class DbStore:
             per = dict(self._q(cur, f"SELECT scene_id, {col} FROM scenes").fetchall())
         return memory_content_hash(meta, per)
 
+    def read_scores(
+        self, name: str, scene_ids: Sequence[str] | None = None
+    ) -> list[tuple[str, list[str], Any, np.ndarray | None]]:
+        """The score cache ``name`` (``cache.<probe hash>``) of every scene (or of ``scene_ids``, in that order),
+        read in **one snapshot** without loading the scenes' objects or embeddings (what a cross-scene search
+        reads): per scene ``(scene_id, object ids in row order, meta["caches"][name] or None, scores)``, the scores
+        float32 ``[n_objects, n_cols]``, or None when the scene has no such cache or it lacks a row for an object
+        (check validity with :func:`frame_retrieval.probes.cache.stored_cache_status`).
+
+        Raises:
+            KeyError: a scene of ``scene_ids`` is not in the memory (close ids are suggested).
+        """
+        out: list[tuple[str, list[str], Any, np.ndarray | None]] = []
+        missing = None
+        with self._read() as cur:
+            if scene_ids is None:
+                scenes = self._q(cur, "SELECT scene_id, meta FROM scenes ORDER BY position").fetchall()
+            else:
+                scenes = []
+                for sid in scene_ids:
+                    row = self._q(cur, "SELECT scene_id, meta FROM scenes WHERE scene_id = ?", (sid,)).fetchone()
+                    if row is None:
+                        missing = sid
+                        break
+                    scenes.append(row)
+                if missing is not None:
+                    scenes = []
+            for sid, meta_text in scenes:
+                caches = json.loads(meta_text).get(CACHE_META_KEY)
+                info = caches.get(name) if isinstance(caches, dict) else None
+                spec = self._q(cur, "SELECT n_cols, layout FROM arrays WHERE scene_id = ? AND name = ?",
+                               (sid, name)).fetchone()
+                rows = self._q(
+                    cur,
+                    "SELECT o.object_id, s.scores FROM objects o LEFT JOIN score_rows s ON s.scene_id = o.scene_id "
+                    "AND s.object_id = o.object_id AND s.name = ? WHERE o.scene_id = ? ORDER BY o.row_index",
+                    (name, sid),
+                ).fetchall()
+                ids = [r[0] for r in rows]
+                scores = None
+                if spec is not None and spec[1] == "rows" and all(r[1] is not None for r in rows):
+                    n_cols = int(spec[0])
+                    buf = b"".join(self._engine.to_bytes(r[1]) for r in rows)
+                    if len(buf) == 4 * n_cols * len(rows):
+                        scores = np.frombuffer(buf, dtype="<f4").reshape(len(rows), n_cols)
+                out.append((str(sid), ids, info, scores))
+        if missing is not None:
+            self._missing(missing)
+        return out
+
     # writing --------------------------------------------------------------------------------------------------
     def save(self, scene: Scene) -> None:
         """Add or replace a scene, in one transaction.

@@ -61,18 +61,26 @@ def cache_status(scene: Scene, probes: ProbeSet) -> str:
     """``"valid"``, ``"missing"``, ``"stale"`` (columns/input disagree: full recompute) or ``"outdated"`` (objects changed)."""
     name = cache_name(probes)
     info = scene.meta.get(CACHE_META_KEY, {}).get(name) if isinstance(scene.meta.get(CACHE_META_KEY), dict) else None
-    if name not in scene.arrays or not isinstance(info, dict):
+    arr = scene.arrays.get(name)
+    return stored_cache_status(info, None if arr is None else arr.shape, scene.object_ids, probes)
+
+
+def stored_cache_status(
+    info: Any, shape: tuple[int, ...] | None, object_ids: Sequence[str], probes: ProbeSet
+) -> str:
+    """:func:`cache_status` from the parts a store holds, without the scene: the cache's entry in
+    ``scene.meta["caches"]`` (``info``), the shape of its array (None: no array) and the scene's object ids."""
+    if shape is None or not isinstance(info, dict):
         return "missing"
-    arr = scene.arrays[name]
     if (
         info.get("attributes") != list(probes.attributes)
         or info.get("input") != probes.input_kind
         or info.get("probes_hash") != probes.hash
-        or arr.ndim != 2
-        or arr.shape[1] != probes.n_attributes
+        or len(shape) != 2
+        or shape[1] != probes.n_attributes
     ):
         return "stale"
-    if info.get("object_ids") == scene.object_ids and arr.shape[0] == scene.n_objects:
+    if info.get("object_ids") == list(object_ids) and shape[0] == len(object_ids):
         return "valid"
     return "outdated"
 
