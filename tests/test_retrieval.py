@@ -97,6 +97,27 @@ def test_top_k_by_partial_selection_equals_the_full_sort() -> None:
         rank(np.zeros(3), 0)
 
 
+def test_top_k_on_large_vectors_equals_the_full_sort() -> None:
+    """From RANK_SAMPLE_FROM scores on, rank narrows the candidates by a sampled threshold: still the full sort's
+    first k, with ties across the cut, NaN, and inputs where the sample's threshold is reached by fewer than k."""
+    from frame_retrieval.retrieval import RANK_SAMPLE_FROM
+
+    rng = np.random.default_rng(11)
+    n = RANK_SAMPLE_FROM * 2 + 17
+    cases = {
+        "distinct": rng.random(n),
+        "ties": rng.integers(0, 50, size=n) / 49.0,
+        "nan": np.where(rng.random(n) < 0.3, np.nan, rng.integers(0, 1000, size=n) / 999.0),
+        "one high block": np.concatenate([np.zeros(n - 40), np.ones(40)]),  # the sample misses most of the best
+        "almost all nan": np.where(np.arange(n) % 9973 == 5, 0.5, np.nan),  # fewer numbers than k
+        "constant": np.full(n, 0.25),
+    }
+    for name, scores in cases.items():
+        full = _full_sort(scores)
+        for k in (1, 5, 10, 100, 500):
+            assert np.array_equal(rank(scores, k), full[:k]), (name, k)
+
+
 def test_top_k_answers_equal_the_full_ranking_cut(tmp_path: Path) -> None:
     rng = np.random.default_rng(3)
     scores = rng.integers(0, 4, size=(500, len(COLS))).astype(np.float32) / 3  # heavy ties in the weighted sum

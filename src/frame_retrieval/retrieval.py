@@ -140,6 +140,12 @@ def score_objects(S: np.ndarray, columns: Sequence[str], decomposition: Decompos
     return out
 
 
+#: From this many scores on, a top-k first narrows the candidates with a threshold taken from a sample (:func:`rank`).
+RANK_SAMPLE_FROM = 50_000
+#: About how many scores that sample holds.
+RANK_SAMPLE_SIZE = 4096
+
+
 def rank(scores: np.ndarray, k: int | None = None) -> np.ndarray:
     """Row indices by score descending, ties by row index ascending (deterministic): all ``[n]`` of them, or with
     ``k`` the first ``min(k, n)`` of that same order.
@@ -147,16 +153,36 @@ def rank(scores: np.ndarray, k: int | None = None) -> np.ndarray:
     With ``k`` smaller than ``n`` the k best are found by partial selection (``argpartition``, linear time) and only
     those are sorted, instead of sorting every score: the answer is identical to ``rank(scores)[:k]``, ties at the
     cut included (the lowest rows among equal scores are kept). A NaN score ranks after every number, as in the full
-    sort.
+    sort. From :data:`RANK_SAMPLE_FROM` scores on, the k-th best of a strided sample of about
+    :data:`RANK_SAMPLE_SIZE` scores is a threshold; when at least k scores reach it (one comparison pass), the
+    selection runs on those alone (else on all): the same answer, at about the cost of one pass.
     """
     scores = np.asarray(scores, dtype=np.float64)
     n = scores.shape[0]
-    keys = -scores
     if k is None or k >= n:
-        order: np.ndarray = np.lexsort((np.arange(n), keys))
+        order: np.ndarray = np.lexsort((np.arange(n), -scores))
         return order
     if k < 1:
         raise ValueError(f"k must be a positive integer or None; got {k!r}.")
+    if n >= RANK_SAMPLE_FROM and k * 8 <= RANK_SAMPLE_SIZE:
+        # The k-th best of a strided sample is a threshold t that at least k scores usually reach; when they do, the
+        # top k (and every tie at the cut) lie among the scores reaching t, and one comparison pass finds them.
+        sample = -scores[:: n // RANK_SAMPLE_SIZE]
+        t = -np.partition(sample, k - 1)[k - 1]
+        if not np.isnan(t):
+            cand = np.flatnonzero(scores >= t)  # rows ascending, so ties in ``cand`` keep the row order
+            if cand.shape[0] >= k:
+                picked: np.ndarray = cand[_top_k(-scores[cand], k)]
+                return picked
+    return _top_k(-scores, k)
+
+
+def _top_k(keys: np.ndarray, k: int) -> np.ndarray:
+    """Positions of the ``k`` smallest ``keys`` (``k < len(keys)``), ordered by key then position; NaN last."""
+    n = keys.shape[0]
+    if k >= n:
+        order: np.ndarray = np.lexsort((np.arange(n), keys))
+        return order
     part = np.argpartition(keys, k - 1)[:k]  # the k smallest keys; which of several equal ones at the cut is open
     cut = keys[part].max()
     if np.isnan(cut):  # fewer than k numbers: NaNs reach the top k, rare enough for the full sort
