@@ -657,16 +657,12 @@ class DbStore:
             if layout == "blob":
                 buf = eng.to_bytes(data)
             else:
-                parts = self._q(
-                    cur,
-                    "SELECT s.scores FROM score_rows s JOIN objects o ON o.scene_id = s.scene_id AND "
-                    "o.object_id = s.object_id WHERE s.scene_id = ? AND s.name = ? ORDER BY o.row_index",
-                    (scene_id, name),
-                ).fetchall()
-                if len(parts) != n:
-                    raise _fail(src, where, f"has score rows for {len(parts)} of the scene's {n} objects",
+                by_id = self._score_rows(cur, scene_id, name)
+                have = [by_id[o["object_id"]] for o in objects if o["object_id"] in by_id]
+                if len(have) != n:
+                    raise _fail(src, where, f"has score rows for {len(have)} of the scene's {n} objects",
                                 "recompute the cache (DbStore.update_cache) or re-save the scene")
-                buf = b"".join(eng.to_bytes(p[0]) for p in parts)
+                buf = b"".join(eng.to_bytes(p) for p in have)
             if len(buf) != 4 * n * n_cols:
                 raise _fail(src, where, f"holds {len(buf)} bytes, not {4 * n * n_cols} (float32 [{n}, {n_cols}])",
                             "re-save the scene")
@@ -717,6 +713,13 @@ class DbStore:
             per = dict(self._q(cur, f"SELECT scene_id, {col} FROM scenes").fetchall())
         return memory_content_hash(meta, per)
 
+    def _score_rows(self, cur: Any, sid: str, name: str) -> dict[str, Any]:
+        """object id -> stored score vector of cache ``name`` in scene ``sid``. Joined to the objects in Python, not
+        in SQL: PostgreSQL's plan for the join right after a bulk import (no statistics yet) is a nested loop,
+        quadratic in the objects of a scene (0.13 s for 1,000 objects)."""
+        return dict(self._q(cur, "SELECT object_id, scores FROM score_rows WHERE scene_id = ? AND name = ?",
+                            (sid, name)).fetchall())
+
     def read_scores(
         self, name: str, scene_ids: Sequence[str] | None = None
     ) -> list[tuple[str, list[str], Any, np.ndarray | None]]:
@@ -749,19 +752,16 @@ class DbStore:
                 info = caches.get(name) if isinstance(caches, dict) else None
                 spec = self._q(cur, "SELECT n_cols, layout FROM arrays WHERE scene_id = ? AND name = ?",
                                (sid, name)).fetchone()
-                rows = self._q(
-                    cur,
-                    "SELECT o.object_id, s.scores FROM objects o LEFT JOIN score_rows s ON s.scene_id = o.scene_id "
-                    "AND s.object_id = o.object_id AND s.name = ? WHERE o.scene_id = ? ORDER BY o.row_index",
-                    (name, sid),
-                ).fetchall()
-                ids = [r[0] for r in rows]
+                ids = [r[0] for r in self._q(
+                    cur, "SELECT object_id FROM objects WHERE scene_id = ? ORDER BY row_index", (sid,)).fetchall()]
                 scores = None
-                if spec is not None and spec[1] == "rows" and all(r[1] is not None for r in rows):
+                if spec is not None and spec[1] == "rows":
+                    by_id = self._score_rows(cur, sid, name)
                     n_cols = int(spec[0])
-                    buf = b"".join(self._engine.to_bytes(r[1]) for r in rows)
-                    if len(buf) == 4 * n_cols * len(rows):
-                        scores = np.frombuffer(buf, dtype="<f4").reshape(len(rows), n_cols)
+                    if all(oid in by_id for oid in ids):
+                        buf = b"".join(self._engine.to_bytes(by_id[oid]) for oid in ids)
+                        if len(buf) == 4 * n_cols * len(ids):
+                            scores = np.frombuffer(buf, dtype="<f4").reshape(len(ids), n_cols)
                 out.append((str(sid), ids, info, scores))
         if missing is not None:
             self._missing(missing)
