@@ -181,6 +181,14 @@ def test_service_and_probes_read_a_database_memory(small_world: Path, probes_dir
     assert answers[0] == answers[1]
 
 
+def test_memory_scenes_lists_a_database_memory(small_world: Path, db_memory: str) -> None:
+    want = json.loads(runner.invoke(app, ["memory", "scenes", "--memory", str(small_world), "--json"]).output)
+    r = runner.invoke(app, ["memory", "scenes", "--memory", db_memory, "--json"])
+    assert r.exit_code == 0, r.output
+    got = json.loads(r.output)
+    assert got["scenes"] == want["scenes"] and got["meta"] == want["meta"] and got["memory"] == db_memory
+
+
 def test_a_file_that_is_no_memory_is_named(tmp_path: Path) -> None:
     bad = tmp_path / "notes.txt"
     bad.write_text("hello")

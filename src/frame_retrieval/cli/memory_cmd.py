@@ -15,14 +15,16 @@ app = typer.Typer(no_args_is_help=True)
 
 @app.command("scenes")
 def scenes(
-    memory: Path = typer.Option(..., "--memory", help="A memory root (memory.json + scenes/)."),
+    memory: str = typer.Option(
+        ..., "--memory", help="A memory: a folder (memory.json + scenes/), an SQLite file or a postgresql:// URL."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """List the scenes of a memory root (id and object count, in index order), e.g. for `frame query --scene`."""
-    from frame_retrieval.memory.store import MemoryStore
+    """List the scenes of a memory (id and object count, in order), e.g. for `frame query --scene`."""
+    from frame_retrieval.memory.db import open_reader
 
     try:
-        store = MemoryStore(memory)
+        store = open_reader(memory)
     except (ValueError, OSError) as e:
         fail(str(e))
     rows: list[dict[str, Any]] = [{"scene_id": sid, "n_objects": store.n_objects(sid)} for sid in store.scene_ids()]
