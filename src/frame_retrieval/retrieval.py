@@ -5,7 +5,8 @@ score(o, q) = sum_a w_a s_a(o) / sum_a w_a   (section 4 of the paper).
 Our extension, negation: each excluded attribute ``e`` with weight ``w_e`` adds ``w_e (1 - s_e(o))`` to the
 numerator and ``w_e`` to the denominator. With no exclusion this is exactly the paper's rule.
 
-Ranking is deterministic: score descending, ties broken by row index (the scene's object order).
+Ranking is deterministic: score descending, ties broken by row index (the scene's object order). A top-k answer
+selects the k best by partial selection (``argpartition``) and sorts only those (:func:`rank`).
 """
 
 from __future__ import annotations
@@ -139,10 +140,58 @@ def score_objects(S: np.ndarray, columns: Sequence[str], decomposition: Decompos
     return out
 
 
-def rank(scores: np.ndarray) -> np.ndarray:
-    """Row indices ``[n]`` by score descending, ties by row index ascending (deterministic)."""
+#: From this many scores on, a top-k first narrows the candidates with a threshold taken from a sample (:func:`rank`).
+RANK_SAMPLE_FROM = 50_000
+#: About how many scores that sample holds.
+RANK_SAMPLE_SIZE = 4096
+
+
+def rank(scores: np.ndarray, k: int | None = None) -> np.ndarray:
+    """Row indices by score descending, ties by row index ascending (deterministic): all ``[n]`` of them, or with
+    ``k`` the first ``min(k, n)`` of that same order.
+
+    With ``k`` smaller than ``n`` the k best are found by partial selection (``argpartition``, linear time) and only
+    those are sorted, instead of sorting every score: the answer is identical to ``rank(scores)[:k]``, ties at the
+    cut included (the lowest rows among equal scores are kept). A NaN score ranks after every number, as in the full
+    sort. From :data:`RANK_SAMPLE_FROM` scores on, the k-th best of a strided sample of about
+    :data:`RANK_SAMPLE_SIZE` scores is a threshold; when at least k scores reach it (one comparison pass), the
+    selection runs on those alone (else on all): the same answer, at about the cost of one pass.
+    """
     scores = np.asarray(scores, dtype=np.float64)
-    order: np.ndarray = np.lexsort((np.arange(scores.shape[0]), -scores))
+    n = scores.shape[0]
+    if k is None or k >= n:
+        order: np.ndarray = np.lexsort((np.arange(n), -scores))
+        return order
+    if k < 1:
+        raise ValueError(f"k must be a positive integer or None; got {k!r}.")
+    if n >= RANK_SAMPLE_FROM and k * 8 <= RANK_SAMPLE_SIZE:
+        # The k-th best of a strided sample is a threshold t that at least k scores usually reach; when they do, the
+        # top k (and every tie at the cut) lie among the scores reaching t, and one comparison pass finds them.
+        sample = -scores[:: n // RANK_SAMPLE_SIZE]
+        t = -np.partition(sample, k - 1)[k - 1]
+        if not np.isnan(t):
+            cand = np.flatnonzero(scores >= t)  # rows ascending, so ties in ``cand`` keep the row order
+            if cand.shape[0] >= k:
+                picked: np.ndarray = cand[_top_k(-scores[cand], k)]
+                return picked
+    return _top_k(-scores, k)
+
+
+def _top_k(keys: np.ndarray, k: int) -> np.ndarray:
+    """Positions of the ``k`` smallest ``keys`` (``k < len(keys)``), ordered by key then position; NaN last."""
+    n = keys.shape[0]
+    if k >= n:
+        order: np.ndarray = np.lexsort((np.arange(n), keys))
+        return order
+    part = np.argpartition(keys, k - 1)[:k]  # the k smallest keys; which of several equal ones at the cut is open
+    cut = keys[part].max()
+    if np.isnan(cut):  # fewer than k numbers: NaNs reach the top k, rare enough for the full sort
+        order = np.lexsort((np.arange(n), keys))[:k]
+        return order
+    sure = part[keys[part] < cut]  # every key below the cut is among the k smallest
+    at_cut = np.flatnonzero(keys == cut)[: k - sure.shape[0]]  # ties at the cut: the lowest rows, as the full sort
+    sel = np.concatenate([sure, at_cut])
+    order = sel[np.lexsort((sel, keys[sel]))]
     return order
 
 
@@ -168,9 +217,7 @@ def answer_from_scores(
         notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
         return Answer(ranked=[], dropped=dropped, note="; ".join(notes), scene_id=scene_id)
     scores = score_objects(S, columns, decomposition)
-    order = rank(scores)
-    if top_k is not None:
-        order = order[:top_k]
+    order = rank(scores, top_k)
     col = {a: j for j, a in enumerate(columns)}
     used = list(weights) + [a for a in exclusions if a not in weights]
     used_idx = [col[a] for a in used]
@@ -286,16 +333,23 @@ def carry_note(answer: Answer, decomposition: DecompositionLike) -> Answer:
     """
     from dataclasses import replace
 
+    note = carried_note(answer.note, bool(answer.ranked), decomposition)
+    return answer if note == answer.note else replace(answer, note=note)
+
+
+def carried_note(note: str, ranked: bool, decomposition: DecompositionLike) -> str:
+    """The note of an answer (``ranked``: whether it ranks anything) with the decomposition's note carried in, as
+    :func:`carry_note` does (also for a cross-scene search answer)."""
     from frame_retrieval.queries.lexicon import NOTE_TARGET_UNKNOWN
 
-    note = str(getattr(decomposition, "note", "") or "")
-    if not note or note in answer.note:
-        return answer
-    if not answer.ranked:
-        return replace(answer, note=f"{answer.note} ({note})" if answer.note else note)
-    if note.startswith(NOTE_TARGET_UNKNOWN):
-        return replace(answer, note=f"{note}; {answer.note}" if answer.note else note)
-    return answer
+    dnote = str(getattr(decomposition, "note", "") or "")
+    if not dnote or dnote in note:
+        return note
+    if not ranked:
+        return f"{note} ({dnote})" if note else dnote
+    if dnote.startswith(NOTE_TARGET_UNKNOWN):
+        return f"{dnote}; {note}" if note else dnote
+    return note
 
 
 def query_memory(
@@ -310,18 +364,21 @@ def query_memory(
 ) -> tuple[Answer, dict[str, Any], Scene]:
     """Decompose ``text`` with ``backend`` and answer it on a stored scene (the `frame query` command).
 
+    ``memory``: a memory folder, an SQLite file or a ``postgresql://`` URL (:func:`frame_retrieval.memory.db.open_store`).
+
     Uses the scene's stored score cache when it is valid for the probes; otherwise scores in memory (eager: all
     probes, the cache is not written back; use `frame probes cache` to ingest). ``decomposer_config`` goes to the
     backend (for ``"llm"``: ``base_url``, ``model``, ``timeout_s``, ``cache_dir``). Returns (answer, decomposition
     JSON, the scene), the scene for :func:`describe_object` / ``format_answer(answer, scene)``.
     """
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import open_reader
     from frame_retrieval.probes.model import ProbeSet
     from frame_retrieval.queries.base import get_decomposer
 
     decomposer = get_decomposer(backend, **dict(decomposer_config or {}))  # a bad backend/endpoint fails first
     probes = ProbeSet.load(probes_dir)
-    scene = MemoryStore(memory).load(scene_id)
+    with open_reader(memory) as store:
+        scene = store.load(scene_id)
     decomposition = decomposer.decompose(text)
     answer = retrieve(scene, probes, decomposition, top_k=top_k, lazy=lazy)
     answer = carry_note(answer, decomposition)

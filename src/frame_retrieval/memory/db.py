@@ -657,16 +657,12 @@ class DbStore:
             if layout == "blob":
                 buf = eng.to_bytes(data)
             else:
-                parts = self._q(
-                    cur,
-                    "SELECT s.scores FROM score_rows s JOIN objects o ON o.scene_id = s.scene_id AND "
-                    "o.object_id = s.object_id WHERE s.scene_id = ? AND s.name = ? ORDER BY o.row_index",
-                    (scene_id, name),
-                ).fetchall()
-                if len(parts) != n:
-                    raise _fail(src, where, f"has score rows for {len(parts)} of the scene's {n} objects",
+                by_id = self._score_rows(cur, scene_id, name)
+                have = [by_id[o["object_id"]] for o in objects if o["object_id"] in by_id]
+                if len(have) != n:
+                    raise _fail(src, where, f"has score rows for {len(have)} of the scene's {n} objects",
                                 "recompute the cache (DbStore.update_cache) or re-save the scene")
-                buf = b"".join(eng.to_bytes(p[0]) for p in parts)
+                buf = b"".join(eng.to_bytes(p) for p in have)
             if len(buf) != 4 * n * n_cols:
                 raise _fail(src, where, f"holds {len(buf)} bytes, not {4 * n * n_cols} (float32 [{n}, {n_cols}])",
                             "re-save the scene")
@@ -716,6 +712,60 @@ class DbStore:
             meta = json.loads(self._q(cur, "SELECT meta FROM memory WHERE id = 1").fetchone()[0])
             per = dict(self._q(cur, f"SELECT scene_id, {col} FROM scenes").fetchall())
         return memory_content_hash(meta, per)
+
+    def _score_rows(self, cur: Any, sid: str, name: str) -> dict[str, Any]:
+        """object id -> stored score vector of cache ``name`` in scene ``sid``. Joined to the objects in Python, not
+        in SQL: PostgreSQL's plan for the join right after a bulk import (no statistics yet) is a nested loop,
+        quadratic in the objects of a scene (0.13 s for 1,000 objects)."""
+        return dict(self._q(cur, "SELECT object_id, scores FROM score_rows WHERE scene_id = ? AND name = ?",
+                            (sid, name)).fetchall())
+
+    def read_scores(
+        self, name: str, scene_ids: Sequence[str] | None = None
+    ) -> list[tuple[str, list[str], Any, np.ndarray | None]]:
+        """The score cache ``name`` (``cache.<probe hash>``) of every scene (or of ``scene_ids``, in that order),
+        read in **one snapshot** without loading the scenes' objects or embeddings (what a cross-scene search
+        reads): per scene ``(scene_id, object ids in row order, meta["caches"][name] or None, scores)``, the scores
+        float32 ``[n_objects, n_cols]``, or None when the scene has no such cache or it lacks a row for an object
+        (check validity with :func:`frame_retrieval.probes.cache.stored_cache_status`).
+
+        Raises:
+            KeyError: a scene of ``scene_ids`` is not in the memory (close ids are suggested).
+        """
+        out: list[tuple[str, list[str], Any, np.ndarray | None]] = []
+        missing = None
+        with self._read() as cur:
+            if scene_ids is None:
+                scenes = self._q(cur, "SELECT scene_id, meta FROM scenes ORDER BY position").fetchall()
+            else:
+                scenes = []
+                for sid in scene_ids:
+                    row = self._q(cur, "SELECT scene_id, meta FROM scenes WHERE scene_id = ?", (sid,)).fetchone()
+                    if row is None:
+                        missing = sid
+                        break
+                    scenes.append(row)
+                if missing is not None:
+                    scenes = []
+            for sid, meta_text in scenes:
+                caches = json.loads(meta_text).get(CACHE_META_KEY)
+                info = caches.get(name) if isinstance(caches, dict) else None
+                spec = self._q(cur, "SELECT n_cols, layout FROM arrays WHERE scene_id = ? AND name = ?",
+                               (sid, name)).fetchone()
+                ids = [r[0] for r in self._q(
+                    cur, "SELECT object_id FROM objects WHERE scene_id = ? ORDER BY row_index", (sid,)).fetchall()]
+                scores = None
+                if spec is not None and spec[1] == "rows":
+                    by_id = self._score_rows(cur, sid, name)
+                    n_cols = int(spec[0])
+                    if all(oid in by_id for oid in ids):
+                        buf = b"".join(self._engine.to_bytes(by_id[oid]) for oid in ids)
+                        if len(buf) == 4 * n_cols * len(ids):
+                            scores = np.frombuffer(buf, dtype="<f4").reshape(len(ids), n_cols)
+                out.append((str(sid), ids, info, scores))
+        if missing is not None:
+            self._missing(missing)
+        return out
 
     # writing --------------------------------------------------------------------------------------------------
     def save(self, scene: Scene) -> None:
@@ -1116,10 +1166,56 @@ def open_store(location: str | os.PathLike[str]) -> DbStore | MemoryStore:
     if path.is_dir() and not (path / DB_NAME).exists():
         raise _fail(
             str(path), "", f"holds no memory (neither {DB_NAME} nor {INDEX_NAME})",
-            "point at a memory: an SQLite file, a folder made by `frame world build` / `frame import`, or a "
-            "postgresql:// URL",
+            fix(
+                "point at a memory: an SQLite file, a folder made by `frame world build` / `frame import`, or a "
+                "postgresql:// URL",
+                "point --memory at an existing memory root (a folder made by `frame world build --out DIR` or "
+                "`frame import ... --out DIR`), an SQLite memory file or a postgresql:// URL",
+            ),
         )
     return DbStore.open(path)
+
+
+def memory_location(value: str | os.PathLike[str]) -> str | Path:
+    """A memory location as the caller gave it: a ``postgresql://`` URL kept verbatim (a ``Path`` would fold its
+    ``//``), anything else a :class:`~pathlib.Path`. CLI options take ``--memory`` as text and pass it through this."""
+    text = os.fspath(value)
+    return text if is_postgres_location(text) else Path(text)
+
+
+def location_key(value: str | os.PathLike[str]) -> str:
+    """The location to record as provenance (``protocol.json``) and to compare: a path made absolute, a
+    ``postgresql://`` URL without its password (give passwords through ``PGPASSWORD`` or ``~/.pgpass``)."""
+    loc = memory_location(value)
+    if isinstance(loc, Path):
+        return str(loc.resolve())
+    parts = urlsplit(loc)
+    if parts.password is None:
+        return loc
+    host = parts.hostname or ""
+    netloc = (f"{parts.username}@" if parts.username else "") + host + (f":{parts.port}" if parts.port else "")
+    return urlunsplit((parts.scheme, netloc, parts.path, parts.query, parts.fragment))
+
+
+def open_reader(location: str | os.PathLike[str]) -> DbStore | MemoryStore:
+    """:func:`open_store` for the commands that read a memory (protocol build, probes, bench, query, search, serve):
+    one entry point, so an SQLite file, a ``postgresql://`` URL and a memory folder all work. A file that is not an
+    SQLite database gets the folder store's error (``is a file, not a memory root``)."""
+    loc = memory_location(location)
+    if isinstance(loc, Path) and loc.is_file() and not _is_sqlite_file(loc):
+        return MemoryStore(loc)  # raises the folder store's error for a file
+    return open_store(loc)
+
+
+def is_memory(location: str | os.PathLike[str]) -> bool:
+    """True when ``location`` looks like a memory without opening it: a ``postgresql://`` URL, an SQLite file, or a
+    folder holding ``memory.db`` or ``memory.json``."""
+    loc = memory_location(location)
+    if isinstance(loc, str):
+        return True
+    if loc.is_dir():
+        return (loc / DB_NAME).is_file() or (loc / INDEX_NAME).is_file()
+    return _is_sqlite_file(loc)
 
 
 def create_store(location: str | os.PathLike[str], meta: Mapping[str, Any] | None = None) -> DbStore:
@@ -1241,7 +1337,11 @@ __all__ = [
     "describe_store",
     "export_folder",
     "import_folder",
+    "is_memory",
     "is_postgres_location",
+    "location_key",
     "memory_content_hash",
+    "memory_location",
+    "open_reader",
     "open_store",
 ]
