@@ -473,7 +473,14 @@ def _op(state: dict[str, Scene], i: int) -> tuple[str, Any]:
     return "save", scene
 
 
+def _sigint_raises() -> None:
+    """A child started from a background job inherits SIGINT as ignored; make it raise KeyboardInterrupt as an
+    interactive Ctrl-C would, so the SIGINT cases test the store and not how pytest was launched."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def _killed_writer(location: str, log_path: str) -> None:
+    _sigint_raises()
     state: dict[str, Scene] = {}
     with open_store(location) as store, open(log_path, "a", buffering=1) as log:
         log.write("ready\n")
@@ -528,6 +535,7 @@ def test_killed_writer_leaves_exactly_the_committed_changes(
 
 
 def _importer(location: str, folders: list[str], log_path: str) -> None:
+    _sigint_raises()
     with open(log_path, "a", buffering=1) as log:
         log.write("ready\n")
         for i in range(100000):
