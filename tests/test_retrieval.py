@@ -71,7 +71,14 @@ def _full_sort(scores: np.ndarray) -> np.ndarray:
     return np.lexsort((np.arange(s.shape[0]), -s))
 
 
-def test_top_k_by_partial_selection_equals_the_full_sort() -> None:
+@pytest.mark.parametrize("full_sort_below", [0, None], ids=["selection", "default"])
+def test_top_k_by_partial_selection_equals_the_full_sort(
+    monkeypatch: pytest.MonkeyPatch, full_sort_below: int | None
+) -> None:
+    import frame_retrieval.retrieval as retrieval_mod
+
+    if full_sort_below is not None:  # exercise the partial selection on scene-sized vectors too
+        monkeypatch.setattr(retrieval_mod, "RANK_FULL_SORT_BELOW", full_sort_below)
     rng = np.random.default_rng(7)
     checked_cut_ties = 0
     for trial in range(300):

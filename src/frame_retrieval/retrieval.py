@@ -146,6 +146,11 @@ RANK_SAMPLE_FROM = 50_000
 RANK_SAMPLE_SIZE = 4096
 
 
+#: Below this many scores :func:`rank` with ``k`` sorts them all and keeps the first k (the same answer; for a
+#: scene of a few hundred objects fewer numpy calls than partial selection).
+RANK_FULL_SORT_BELOW = 1024
+
+
 def rank(scores: np.ndarray, k: int | None = None) -> np.ndarray:
     """Row indices by score descending, ties by row index ascending (deterministic): all ``[n]`` of them, or with
     ``k`` the first ``min(k, n)`` of that same order.
@@ -164,6 +169,8 @@ def rank(scores: np.ndarray, k: int | None = None) -> np.ndarray:
         return order
     if k < 1:
         raise ValueError(f"k must be a positive integer or None; got {k!r}.")
+    if n < RANK_FULL_SORT_BELOW:  # a scene-sized vector: one sort costs less than the selection's extra passes
+        return np.lexsort((np.arange(n), -scores))[:k]
     if n >= RANK_SAMPLE_FROM and k * 8 <= RANK_SAMPLE_SIZE:
         # The k-th best of a strided sample is a threshold t that at least k scores usually reach; when they do, the
         # top k (and every tie at the cut) lie among the scores reaching t, and one comparison pass finds them.
