@@ -67,7 +67,7 @@ def bench(
     protocol: Path = typer.Option(None, "--protocol", help="A protocol folder (frame protocol build)."),
     methods: str = typer.Option(None, "--methods", help="Comma-separated method names (default: all that need no LLM)."),
     out: Path = typer.Option(None, "--out", help="Results folder (default: runs/bench-full or runs/bench-quick)."),
-    quick: bool = typer.Option(False, "--quick", help=f"Small world and {QUICK_EPOCHS} epochs: a smoke run of about a minute."),
+    quick: bool = typer.Option(False, "--quick", help=f"Small world and {QUICK_EPOCHS} epochs: a smoke run of a few minutes."),
     splits: str = typer.Option("test", "--splits", help="Splits to evaluate: test (the paper's table), val, or val,test."),
     seed: int = typer.Option(0, "--seed", help="Seed of the world, protocol and every fit."),
     epochs: int = typer.Option(None, "--epochs", help="Override the epochs of every learned method."),
