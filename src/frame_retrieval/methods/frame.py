@@ -140,8 +140,17 @@ class FrameRetriever:
         self._scene_cache[scene.scene_id] = (id(scene), S)
         return S
 
+    def _score(self, S: np.ndarray, decomposition: Any) -> np.ndarray:
+        """Scores ``[n_objects]`` from the cached matrix ``S`` ``[n_objects, len(columns_)]``: the paper's rule.
+
+        The one step a scoring-rule variant (:mod:`frame_retrieval.methods.frame_rules`) replaces.
+        """
+        from frame_retrieval.retrieval import score_objects
+
+        return score_objects(S, self.columns_, decomposition)
+
     def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
-        from frame_retrieval.retrieval import score_objects, usable_terms
+        from frame_retrieval.retrieval import usable_terms
 
         check_is_fitted(self, "probes_")
         S = self._scores(scene)  # ingestion-time work, not part of the per-query latency
@@ -150,7 +159,7 @@ class FrameRetriever:
         t1 = time.perf_counter()
         weights, exclusions, _ = usable_terms(self.columns_, dec)
         if weights or exclusions:
-            scores = score_objects(S, self.columns_, dec)
+            scores = self._score(S, dec)
         else:  # nothing recognised: no evidence to rank by; keep scene order (documented)
             scores = np.zeros(scene.n_objects)
         result = RankResult.from_scores(scene.object_ids, scores)

@@ -24,14 +24,12 @@ Exclusions enter every rule as ``1 - s_e`` with their weight; hedged weights as 
 from __future__ import annotations
 
 import logging
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from frame_retrieval.memory.model import Scene
-from frame_retrieval.methods.base import RankResult, TrainingData, check_is_fitted
+from frame_retrieval.methods.base import TrainingData
 from frame_retrieval.methods.frame import FrameRetriever
 from frame_retrieval.methods.registry import ATTRIBUTE_COMPOSITIONAL, register
 from frame_retrieval.rules import PlattCalibration, get_rule
@@ -112,25 +110,11 @@ class FrameRuleRetriever(FrameRetriever):
         self.calibration_ = fit_calibration(train, self.probes_, self.input_kind) if self.rule_.calibrated else None
         return self
 
-    def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
-        from frame_retrieval.retrieval import usable_terms
+    def _score(self, S: np.ndarray, decomposition: Any) -> np.ndarray:
+        """Scores ``[n_objects]`` from ``S`` ``[n_objects, len(columns_)]`` with this method's rule (and calibration)."""
         from frame_retrieval.rules import score_with_rule
 
-        check_is_fitted(self, "probes_")
-        S = self._scores(scene)  # ingestion-time work, not part of the per-query latency
-        t0 = time.perf_counter()
-        dec = self.decomposer_.decompose(composition if self.decomposer == "oracle" else query)
-        t1 = time.perf_counter()
-        weights, exclusions, _ = usable_terms(self.columns_, dec)
-        if weights or exclusions:
-            scores = score_with_rule(S, self.columns_, dec, self.rule_, self.calibration_)
-        else:  # nothing recognised: keep scene order, as the paper-rule sibling does
-            scores = np.zeros(scene.n_objects)
-        result = RankResult.from_scores(scene.object_ids, scores)
-        t2 = time.perf_counter()
-        result.decompose_ms = (t1 - t0) * 1e3
-        result.score_ms = (t2 - t1) * 1e3
-        return result
+        return score_with_rule(S, self.columns_, decomposition, self.rule_, self.calibration_)
 
 
 def _factory(rule: str, input_kind: str, name: str) -> Any:
