@@ -3,6 +3,8 @@ import for database memories (SQLite, PostgreSQL; :mod:`frame_retrieval.memory.d
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +69,18 @@ def _open(location: str) -> Any:
         fail(str(e))
 
 
+@contextmanager
+def _opened(location: str) -> Iterator[Any]:
+    """The store at ``location``, closed afterwards; a ValueError/OSError while using it is one clean CLI error."""
+    store = _open(location)
+    try:
+        yield store
+    except (ValueError, OSError) as e:
+        fail(str(e))
+    finally:
+        store.close()
+
+
 @app.command("info")
 def info(
     memory: str = typer.Argument(..., help=_LOCATION_HELP),
@@ -75,14 +89,8 @@ def info(
     """Show a memory: its engine (sqlite, postgresql or folder), scene and object counts, and each scene."""
     from frame_retrieval.memory.db import describe_store
 
-    store = _open(memory)
-    try:
+    with _opened(memory) as store:
         doc = describe_store(store)
-    except (ValueError, OSError) as e:
-        fail(str(e))
-    finally:
-        if hasattr(store, "close"):
-            store.close()
     if as_json:
         print_json(doc)
         return
@@ -98,15 +106,9 @@ def check(memory: str = typer.Argument(..., help=_LOCATION_HELP)) -> None:
     Exit 0 when intact; exit 1 with each problem named otherwise."""
     from frame_retrieval.memory.db import check_store
 
-    store = _open(memory)
-    try:
+    with _opened(memory) as store:
         problems = check_store(store)
         n = len(store)
-    except (ValueError, OSError) as e:
-        fail(str(e))
-    finally:
-        if hasattr(store, "close"):
-            store.close()
     if problems:
         for p in problems:
             typer.echo(f"problem: {p}", err=True)
@@ -145,15 +147,9 @@ def export(
     every FRAME command reads. The folder appears complete or not at all."""
     from frame_retrieval.memory.db import export_folder
 
-    store = _open(memory)
-    try:
+    with _opened(memory) as store:
         export_folder(store, out, progress=progress_enabled())
         n = len(store)
-    except (ValueError, OSError) as e:
-        fail(str(e))
-    finally:
-        if hasattr(store, "close"):
-            store.close()
     typer.echo(f"Exported {n} scene(s) to {out}.")
 
 
