@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from tests._fixtures import random_probe_set
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
@@ -37,17 +38,7 @@ ATTRS = ["cat_table", "cat_chair", "mat_wood", "mat_metal"]
 
 # ---------------------------------------------------------------------------------------------- fixtures
 def _probes() -> ProbeSet:
-    rng = np.random.default_rng(0)
-    k = len(ATTRS)
-    params = {
-        "W1": rng.normal(size=(k, D_VIS, 8)),
-        "b1": rng.normal(size=(k, 8)) * 0.1,
-        "W2": rng.normal(size=(k, 8, 4)),
-        "b2": np.zeros((k, 4)),
-        "W3": rng.normal(size=(k, 4, 1)),
-        "b3": np.zeros((k, 1)),
-    }
-    return ProbeSet(attributes=list(ATTRS), input_kind="vis", params=params)
+    return random_probe_set(ATTRS, D_VIS)
 
 
 def _scene(scene_id: str, n: int, seed: int) -> Scene:

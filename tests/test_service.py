@@ -16,6 +16,7 @@ pytest.importorskip("fastapi")
 pytest.importorskip("httpx")
 
 from fastapi.testclient import TestClient
+from tests._fixtures import random_probe_set
 
 from frame_retrieval.memory.model import ObjectNode, Room, Scene
 from frame_retrieval.memory.store import MemoryStore
@@ -30,17 +31,7 @@ ATTRS = ["cat_table", "cat_chair", "mat_wood", "mat_metal", "super_seating_furni
 
 
 def _probes() -> ProbeSet:
-    rng = np.random.default_rng(0)
-    k = len(ATTRS)
-    params = {
-        "W1": rng.normal(size=(k, D_VIS, 8)),
-        "b1": rng.normal(size=(k, 8)) * 0.1,
-        "W2": rng.normal(size=(k, 8, 4)),
-        "b2": np.zeros((k, 4)),
-        "W3": rng.normal(size=(k, 4, 1)),
-        "b3": np.zeros((k, 1)),
-    }
-    return ProbeSet(attributes=list(ATTRS), input_kind="vis", params=params, skipped={"mat_leather": "too few positives"})
+    return random_probe_set(ATTRS, D_VIS, skipped={"mat_leather": "too few positives"})
 
 
 def _scene(scene_id: str, n: int, seed: int) -> Scene:
