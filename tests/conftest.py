@@ -23,7 +23,8 @@ def world_cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def small_world(tmp_path_factory: pytest.TempPathFactory, world_cache_dir: Path) -> Path:
     """The small embedded world (``--size small --seed 0``), built once per session; returns its folder.
 
-    The folder is a memory root (``MemoryStore(path)``) with ``world.json``, ``assets.json`` and the text tower.
+    The folder is a memory root (``open_reader(path)``: its ``memory.db``) with ``world.json``, ``assets.json`` and
+    the text tower.
     """
     from frame_retrieval.world import build_world
 
@@ -37,3 +38,13 @@ def small_protocol(tmp_path_factory: pytest.TempPathFactory, small_world: Path) 
     from frame_retrieval.protocol import build_protocol
 
     return build_protocol(small_world, tmp_path_factory.mktemp("small-protocol") / "protocol", seed=0)
+
+
+@pytest.fixture(scope="session")
+def small_world_folder(tmp_path_factory: pytest.TempPathFactory, small_world: Path) -> Path:
+    """The small world's memory exported to the JSON + safetensors folder format (``frame memory export``): the
+    folder store that the tests compare the database engines against."""
+    from frame_retrieval.memory.db import export_folder, open_reader
+
+    with open_reader(small_world) as store:
+        return export_folder(store, tmp_path_factory.mktemp("small-world-folder") / "memory")

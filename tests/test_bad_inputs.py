@@ -27,6 +27,7 @@ from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
 from frame_retrieval.limits import InputLimits, LimitSettingError, json_depth
+from frame_retrieval.memory.db import open_reader
 from frame_retrieval.memory.model import ObjectNode, Room, Scene
 from frame_retrieval.memory.store import MemoryStore
 from frame_retrieval.probes import ProbeSet
@@ -561,7 +562,7 @@ def test_a_genuine_map_still_imports_within_the_limits(env: dict[str, Path]) -> 
     r = _run(["import", "conceptgraphs", "--pkl", str(pkl), "--scene-id", "room0", "--out", str(env["mem"]),
               "--append", "--text-encoder", ENC])
     assert r.exit_code == 0, r.output
-    assert MemoryStore.open(env["mem"]).scene_ids() == ["house_000", "house_001", "room0"]
+    assert open_reader(env["mem"]).scene_ids() == ["house_000", "house_001", "room0"]
 
 
 @pytest.mark.parametrize("protocol", range(pickle.HIGHEST_PROTOCOL + 1))

@@ -22,7 +22,7 @@ from frame_retrieval.importers.hssd_mini import (
     object_from_detection,
     short_caption,
 )
-from frame_retrieval.memory.store import MemoryStore
+from frame_retrieval.memory.db import open_reader
 from frame_retrieval.vocab import FAMILIES
 from shared_data import SHARED_DATA
 
@@ -52,7 +52,7 @@ def memory(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
 
 
 def _objects(memory: tuple[Path, Any]) -> dict[str, Any]:
-    store = MemoryStore.open(memory[0])
+    store = open_reader(memory[0])
     return {sid: store.load(sid) for sid in store.scene_ids()}
 
 
@@ -99,7 +99,7 @@ def test_structure_dropped_and_objects_counted(memory: tuple[Path, Any]) -> None
         assert not labels & BUILDING_STRUCTURE
         assert not any(o.object_id.startswith("wall_") for o in sc.objects)
         assert sc.meta["text_only"] is True and sc.meta["synthetic"] is False
-    store = MemoryStore.open(memory[0])
+    store = open_reader(memory[0])
     assert store.meta["source"] == "hssd-mini" and store.meta["text_encoder"] == "hashing:64"
 
 
@@ -223,12 +223,12 @@ def test_cli_import_refuses_non_empty_out_unless_force(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     assert "Imported 10 houses" in r.output and "Captions:" in r.output and "fewer than 30 positives" in r.output
     r = runner.invoke(app, args)
-    assert r.exit_code != 0 and "not empty" in r.output and "--force" in r.output
+    assert r.exit_code != 0 and "already holds a memory" in r.output and "--force" in r.output
     r = runner.invoke(app, [*args, "--force", "--json"])
     assert r.exit_code == 0, r.output
     doc = json.loads(r.output.strip().splitlines()[-1])
     assert doc["houses"] == 10 and doc["objects"] == sum(doc["objects_per_house"].values())
-    assert MemoryStore.open(out).scene_ids()
+    assert open_reader(out).scene_ids()
     other = tmp_path / "other"
     other.mkdir()
     (other / "notes.txt").write_text("keep me")

@@ -32,7 +32,7 @@ from frame_retrieval.importers.plain_json import (
     import_scene_graphs,
     read_scene_graphs,
 )
-from frame_retrieval.memory.store import MemoryStore
+from frame_retrieval.memory.db import export_folder, open_reader
 from frame_retrieval.vocab import FINE_CATEGORIES, MATERIALS, SUPER_CATEGORIES
 
 ENC = "hashing:64"
@@ -136,7 +136,7 @@ def test_json_round_trip(tmp_path: Path) -> None:
     assert report.arrays == {"visual": [4, 4], "text": [4, 64]}
     assert report.explicit_labels == 2 and report.captions_found == 3 and report.captions_missing == 1
 
-    store = MemoryStore.open(tmp_path / "mem")
+    store = open_reader(tmp_path / "mem")
     assert store.scene_ids() == ["flat_1", "flat_2"]
     assert store.meta["source"] == "plain-json" and store.meta["text_encoder"] == "hashing:64"
     s = store.load("flat_1")
@@ -200,7 +200,7 @@ def test_no_captions_means_no_text_array_and_no_encoder(tmp_path: Path) -> None:
     report = import_scene_graphs(_write(tmp_path, doc), tmp_path / "mem", text_encoder="not-an-encoder")
     assert report.arrays == {} and report.text_encoder is None
     assert any("no 'text' array" in n for n in report.notes)
-    s = MemoryStore.open(tmp_path / "mem").load("flat_1")
+    s = open_reader(tmp_path / "mem").load("flat_1")
     assert s.arrays == {} and s.meta["text_only"] is True
 
 
@@ -284,15 +284,16 @@ def test_out_folder_rules_force_and_append(tmp_path: Path) -> None:
     src = _write(tmp_path, _doc())
     out = tmp_path / "mem"
     import_scene_graphs(src, out, text_encoder=ENC)
-    with pytest.raises(FileExistsError, match=r"not empty.*--force.*--append"):
+    assert (out / "memory.db").is_file() and not (out / "memory.json").exists()  # the database store
+    with pytest.raises(FileExistsError, match=r"already holds a memory.*--force.*--append"):
         import_scene_graphs(src, out, text_encoder=ENC)
     import_scene_graphs(src, out, text_encoder=ENC, force=True)
-    assert MemoryStore.open(out).scene_ids() == ["flat_1", "flat_2"]
+    assert open_reader(out).scene_ids() == ["flat_1", "flat_2"]
 
     extra = {"scenes": [copy.deepcopy(_doc()["scenes"][1])]}
     extra["scenes"][0]["scene_id"] = "flat_3"
     import_scene_graphs(_write(tmp_path, extra, "extra.json"), out, text_encoder=ENC, append=True)
-    assert MemoryStore.open(out).scene_ids() == ["flat_1", "flat_2", "flat_3"]
+    assert open_reader(out).scene_ids() == ["flat_1", "flat_2", "flat_3"]
     with pytest.raises(FileExistsError, match=r"already holds scene\(s\) \['flat_3'\]"):
         import_scene_graphs(tmp_path / "extra.json", out, text_encoder=ENC, append=True)
     with pytest.raises(ValueError, match=r"array 'text' is d=64 .* but d=32"):
@@ -300,8 +301,32 @@ def test_out_folder_rules_force_and_append(tmp_path: Path) -> None:
     other = tmp_path / "notmem"
     other.mkdir()
     (other / "x.txt").write_text("x")
-    with pytest.raises(FileExistsError, match=r"holds no memory\.json"):
+    with pytest.raises(FileExistsError, match=r"holds no memory \(memory\.db or memory\.json\)"):
         import_scene_graphs(src, other, text_encoder=ENC, force=True)
+
+
+def test_writers_move_an_old_folder_memory_to_the_database(tmp_path: Path) -> None:
+    """A folder holding a JSON + safetensors memory (what importers wrote before the database store): without
+    --force/--append it is refused; --append writes its scenes and the new ones into memory.db in one creation;
+    --force keeps only the new ones; either way memory.json and scenes/ are gone afterwards."""
+    src = _write(tmp_path, _doc())
+    for mode in ("append", "force"):
+        db_first = tmp_path / f"db-{mode}"
+        import_scene_graphs(src, db_first, text_encoder=ENC)
+        with open_reader(db_first) as store:
+            old = export_folder(store, tmp_path / f"old-{mode}")
+        with pytest.raises(FileExistsError, match=r"holds a memory \(the JSON \+ safetensors folder format\)"):
+            import_scene_graphs(src, old, text_encoder=ENC)
+        extra = {"scenes": [copy.deepcopy(_doc()["scenes"][1])]}
+        extra["scenes"][0]["scene_id"] = "flat_3"
+        import_scene_graphs(_write(tmp_path, extra, f"extra-{mode}.json"), old, text_encoder=ENC,
+                            **{mode: True})
+        assert (old / "memory.db").is_file()
+        assert not (old / "memory.json").exists() and not (old / "scenes").exists()
+        with open_reader(old) as store:
+            want = ["flat_1", "flat_2", "flat_3"] if mode == "append" else ["flat_3"]
+            assert store.scene_ids() == want
+            assert store.load("flat_3").n_objects == len(extra["scenes"][0]["objects"])
 
 
 # ---------------------------------------------------------------------------------------------- restricted pickle
@@ -461,7 +486,7 @@ def test_conceptgraphs_import(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -
     assert any("placeholders" in n and "omegaconf.dictconfig.DictConfig" in n for n in report.notes)
     assert any("name no imported object" in n for n in report.notes)
 
-    s = MemoryStore.open(tmp_path / "mem").load("replica_room0")
+    s = open_reader(tmp_path / "mem").load("replica_room0")
     sofa, lamp = s.objects
     assert [sofa.object_id, lamp.object_id] == ["obj_0", "obj_1"] and sofa.asset_id == "replica_room0:obj_0"
     assert sofa.category == "sofa" and lamp.category == "floor lamp"
@@ -527,7 +552,7 @@ def test_cli_json_and_conceptgraphs(tmp_path: Path) -> None:
     assert "Imported 2 scene(s), 4 objects" in r.output and "flat_1: 3" in r.output
     assert "Labelled share per family" in r.output and "text: [4, 64]" in r.output and "visual: [4, 4]" in r.output
     r = runner.invoke(app, args)
-    assert r.exit_code == 2 and "not empty" in r.output
+    assert r.exit_code == 2 and "already holds a memory" in r.output
     r = runner.invoke(app, [*args, "--force", "--json"])
     assert r.exit_code == 0, r.output
     summary = json.loads(r.output)
@@ -547,7 +572,7 @@ def test_cli_json_and_conceptgraphs(tmp_path: Path) -> None:
     assert r.exit_code == 2 and "already holds scene(s) ['room0']" in r.output
     r = runner.invoke(app, [*cg[:-4], "--scene-id", "room1", "--text-encoder", ENC, "--out", str(cg_out), "--append"])
     assert r.exit_code == 0, r.output
-    assert MemoryStore.open(cg_out).scene_ids() == ["room0", "room1"]
+    assert open_reader(cg_out).scene_ids() == ["room0", "room1"]
     r = runner.invoke(app, [*cg, "--out", str(out), "--append"])  # a memory with other arrays
     assert r.exit_code == 2 and "Cannot append" in r.output
     r = runner.invoke(app, [*cg, "--out", str(tmp_path / "cg2"), "--up-axis", "x"])

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
 from frame_retrieval.importers.hssd_mini import import_hssd_mini
-from frame_retrieval.memory.store import MemoryStore
+from frame_retrieval.memory.db import open_reader
 from frame_retrieval.protocol import Protocol, ProtocolError
 from frame_retrieval.protocol.kfold import (
     KFoldProtocol,
@@ -94,7 +94,7 @@ def test_kfold_files_and_loading(kfold: tuple[Path, Path]) -> None:
     assert is_kfold_protocol(proto) and not is_kfold_protocol(mem)
     kp = KFoldProtocol.load(proto)
     assert kp.n_folds == 2 and kp.meta["kind"] == "kfold" and kp.memory_root == mem.resolve()
-    assert kp.meta["memory"]["content_hash"] == MemoryStore.open(mem).content_hash()
+    assert kp.meta["memory"]["content_hash"] == open_reader(mem).content_hash()
     for k in range(2):
         p = Protocol.load(proto / f"fold{k}")
         assert p.meta["kind"] == "fixed_split" and p.meta["kfold"]["fold"] == k
@@ -117,7 +117,7 @@ def test_test_houses_disjoint_and_cover_all(kfold: tuple[Path, Path]) -> None:
 @needs_data
 def test_training_pool_is_asset_disjoint(kfold: tuple[Path, Path]) -> None:
     mem, proto = kfold
-    store = MemoryStore.open(mem)
+    store = open_reader(mem)
     kp = KFoldProtocol.load(proto)
     for k in range(kp.n_folds):
         p = kp.fold(k)
@@ -138,7 +138,7 @@ def test_training_pool_is_asset_disjoint(kfold: tuple[Path, Path]) -> None:
 @needs_data
 def test_dropped_attributes_listed_and_respected(kfold: tuple[Path, Path]) -> None:
     mem, proto = kfold
-    store = MemoryStore.open(mem)
+    store = open_reader(mem)
     kp = KFoldProtocol.load(proto)
     for k in range(kp.n_folds):
         p = kp.fold(k)
@@ -166,7 +166,7 @@ def test_dropped_attributes_listed_and_respected(kfold: tuple[Path, Path]) -> No
 @needs_data
 def test_material_pairs_mark_unknown_objects(kfold: tuple[Path, Path]) -> None:
     mem, proto = kfold
-    store = MemoryStore.open(mem)
+    store = open_reader(mem)
     kp = KFoldProtocol.load(proto)
     mats = [pair for k in range(kp.n_folds) for pair in kp.fold(k).pairs("test")
             if composition_table(COMPOSITION_BY_NAME[pair.composition]) == "material"]

@@ -43,10 +43,10 @@ runner = CliRunner()
 N_SCENES = 2
 
 
-def random_probes(small_world: Path, out: Path) -> Path:
+def random_probes(small_world_folder: Path, out: Path) -> Path:
     """Random (untrained) probes over every attribute that fit the small world's visual embeddings, saved in
     ``out``: the answers only have to agree between engines, not be good."""
-    folder = MemoryStore(small_world)
+    folder = MemoryStore(small_world_folder)
     d_vis = folder.load(folder.scene_ids()[0]).arrays["visual"].shape[1]
     rng = np.random.default_rng(0)
     k = len(ATTRIBUTES)
@@ -62,13 +62,13 @@ def random_probes(small_world: Path, out: Path) -> Path:
     return out
 
 
-def database_copy(engine: str, small_world: Path, tmp: Path) -> Iterator[str]:
+def database_copy(engine: str, small_world_folder: Path, tmp: Path) -> Iterator[str]:
     """The small world copied into a database memory on ``engine`` (an SQLite file under ``tmp``, or a PostgreSQL
     schema of its own, dropped afterwards); yields its location as text. Skips (or, with FRAME_REQUIRE_POSTGRES=1,
     fails) without a PostgreSQL server."""
     if engine == "sqlite":
         loc = str(tmp / "memory.db")
-        import_folder(small_world, loc).close()
+        import_folder(small_world_folder, loc).close()
         yield loc
         return
     base, why = _pg_base()
@@ -79,7 +79,7 @@ def database_copy(engine: str, small_world: Path, tmp: Path) -> Iterator[str]:
         pytest.skip(msg)
     schema = f"frame_test_{uuid.uuid4().hex[:12]}"
     loc = f"{base}?schema={schema}"
-    import_folder(small_world, loc).close()
+    import_folder(small_world_folder, loc).close()
     yield loc
     import psycopg
 
@@ -88,15 +88,15 @@ def database_copy(engine: str, small_world: Path, tmp: Path) -> Iterator[str]:
 
 
 @pytest.fixture(scope="module")
-def probes_dir(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return random_probes(small_world, tmp_path_factory.mktemp("reader-probes") / "probes")
+def probes_dir(small_world_folder: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return random_probes(small_world_folder, tmp_path_factory.mktemp("reader-probes") / "probes")
 
 
 @pytest.fixture(scope="module", params=["sqlite", "postgresql"])
-def db_memory(request: pytest.FixtureRequest, small_world: Path, tmp_path_factory: pytest.TempPathFactory
+def db_memory(request: pytest.FixtureRequest, small_world_folder: Path, tmp_path_factory: pytest.TempPathFactory
               ) -> Iterator[str]:
     """The small world in a database memory on the engine of the parameter; yields its location as text."""
-    yield from database_copy(request.param, small_world, tmp_path_factory.mktemp("reader-db"))
+    yield from database_copy(request.param, small_world_folder, tmp_path_factory.mktemp("reader-db"))
 
 
 def _protocol_files(d: Path) -> dict[str, Any]:
@@ -129,7 +129,7 @@ def test_protocol_build_reads_every_engine_alike(small_world: Path, small_protoc
     assert _protocol_files(tmp_path / "cli-protocol")["pairs"] == want["pairs"]
 
 
-def test_every_protocol_query_gets_the_same_answer(small_world: Path, small_protocol: Path, probes_dir: Path,
+def test_every_protocol_query_gets_the_same_answer(small_world_folder: Path, small_protocol: Path, probes_dir: Path,
                                                    db_memory: str, tmp_path: Path) -> None:
     protocol = Protocol.load(small_protocol)
     texts = [f.text for forms in protocol.queries.values() for f in forms]
@@ -140,7 +140,7 @@ def test_every_protocol_query_gets_the_same_answer(small_world: Path, small_prot
     with open_reader(db_memory) as store:
         assert isinstance(store, DbStore)
         exported = export_folder(store, tmp_path / "export")
-    folder = MemoryStore(small_world)
+    folder = MemoryStore(small_world_folder)
     scene_ids = protocol.splits["test"][:N_SCENES]
     for sid in scene_ids:
         with open_reader(db_memory) as store:
@@ -156,33 +156,33 @@ def test_every_protocol_query_gets_the_same_answer(small_world: Path, small_prot
     for forms in protocol.queries.values():
         text = forms[0].text
         a_db, dec_db, _ = query_memory(db_memory, probes_dir, sid, text, top_k=5)
-        a_f, dec_f, _ = query_memory(small_world, probes_dir, sid, text, top_k=5)
+        a_f, dec_f, _ = query_memory(small_world_folder, probes_dir, sid, text, top_k=5)
         assert a_db.to_json() == a_f.to_json() and dec_db == dec_f
     for forms in list(protocol.queries.values())[:10]:
         args = ["query", forms[0].text, "--probes", str(probes_dir), "--scene", sid, "--json"]
         r_db = runner.invoke(app, [*args, "--memory", db_memory])
-        r_f = runner.invoke(app, [*args, "--memory", str(small_world)])
+        r_f = runner.invoke(app, [*args, "--memory", str(small_world_folder)])
         assert r_db.exit_code == 0 and r_f.exit_code == 0, r_db.output + r_f.output
         assert json.loads(r_db.output) == json.loads(r_f.output)
 
 
-def test_service_and_probes_read_a_database_memory(small_world: Path, probes_dir: Path, db_memory: str) -> None:
+def test_service_and_probes_read_a_database_memory(small_world_folder: Path, probes_dir: Path, db_memory: str) -> None:
     from fastapi.testclient import TestClient
 
-    assert is_memory(db_memory) and is_memory(small_world)
+    assert is_memory(db_memory) and is_memory(small_world_folder)
     answers = []
-    for memory in (db_memory, str(small_world)):
+    for memory in (db_memory, str(small_world_folder)):
         client = TestClient(create_app(memory, probes_dir))
         h = client.get("/health").json()
-        assert h["n_scenes"] == len(MemoryStore(small_world).scene_ids())
+        assert h["n_scenes"] == len(MemoryStore(small_world_folder).scene_ids())
         r = client.post("/query", json={"query": "a wooden chair", "scene_id": "house_000", "top_k": 5})
         assert r.status_code == 200, r.text
         answers.append(r.json())
     assert answers[0] == answers[1]
 
 
-def test_memory_scenes_lists_a_database_memory(small_world: Path, db_memory: str) -> None:
-    want = json.loads(runner.invoke(app, ["memory", "scenes", "--memory", str(small_world), "--json"]).output)
+def test_memory_scenes_lists_a_database_memory(small_world_folder: Path, db_memory: str) -> None:
+    want = json.loads(runner.invoke(app, ["memory", "scenes", "--memory", str(small_world_folder), "--json"]).output)
     r = runner.invoke(app, ["memory", "scenes", "--memory", db_memory, "--json"])
     assert r.exit_code == 0, r.output
     got = json.loads(r.output)

@@ -32,20 +32,20 @@ STEP = 3
 
 
 @pytest.fixture(scope="module")
-def probes_dir(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return random_probes(small_world, tmp_path_factory.mktemp("search-probes") / "probes")
+def probes_dir(small_world_folder: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return random_probes(small_world_folder, tmp_path_factory.mktemp("search-probes") / "probes")
 
 
 @pytest.fixture(scope="module", params=["folder", "sqlite", "postgresql"])
-def memory(request: pytest.FixtureRequest, small_world: Path, probes_dir: Path,
+def memory(request: pytest.FixtureRequest, small_world_folder: Path, probes_dir: Path,
            tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """The small world as a folder, or in a database with the score caches of half the scenes stored (the other
     half are scored in RAM by the search)."""
     if request.param == "folder":
-        yield str(small_world)
+        yield str(small_world_folder)
         return
-    for loc in database_copy(request.param, small_world, tmp_path_factory.mktemp("search-db")):
-        ids = MemoryStore(small_world).scene_ids()
+    for loc in database_copy(request.param, small_world_folder, tmp_path_factory.mktemp("search-db")):
+        ids = MemoryStore(small_world_folder).scene_ids()
         cache_memory(loc, probes_dir, scene_ids=ids[::2])
         yield loc
 
@@ -66,11 +66,11 @@ def _merged(memory: str, probes: ProbeSet, texts: list[str], k: int, scene_ids: 
     return [[hit for *_, hit in sorted(f, key=lambda t: t[:3])[:k]] for f in found]
 
 
-def test_search_equals_the_per_scene_answers_merged(memory: str, small_world: Path, small_protocol: Path,
+def test_search_equals_the_per_scene_answers_merged(memory: str, small_world_folder: Path, small_protocol: Path,
                                                     probes_dir: Path) -> None:
     protocol = Protocol.load(small_protocol)
     texts = [forms[0].text for forms in protocol.queries.values()][::STEP]
-    all_ids = MemoryStore(small_world).scene_ids()
+    all_ids = MemoryStore(small_world_folder).scene_ids()
     probes = ProbeSet.load(probes_dir)
     subset = [all_ids[5], all_ids[1], all_ids[12]]  # an order of its own: ties follow it
     for scene_ids, k in ((all_ids, 5), (subset, 7)):
@@ -81,16 +81,16 @@ def test_search_equals_the_per_scene_answers_merged(memory: str, small_world: Pa
             assert [h.to_json() for h in answer.hits] == expected, text
             assert answer.n_scenes == len(scene_ids)
     answer, _ = search_memory(memory, probes_dir, texts[0], top_k=3)
-    assert answer.n_objects == sum(MemoryStore(small_world).n_objects(s) for s in all_ids)
-    if memory == str(small_world):  # a folder's scenes hold no cache for these probes: all scored in RAM
+    assert answer.n_objects == sum(MemoryStore(small_world_folder).n_objects(s) for s in all_ids)
+    if memory == str(small_world_folder):  # a folder's scenes hold no cache for these probes: all scored in RAM
         assert answer.computed == all_ids
     else:  # half of them were cached by `frame probes cache` (read as rows); the others are scored in RAM
         assert answer.computed == all_ids[1::2]
 
 
-def test_the_same_hits_from_every_engine(small_world: Path, probes_dir: Path, memory: str) -> None:
+def test_the_same_hits_from_every_engine(small_world_folder: Path, probes_dir: Path, memory: str) -> None:
     a, _ = search_memory(memory, probes_dir, "a wooden chair, not metal", top_k=10)
-    b, _ = search_memory(str(small_world), probes_dir, "a wooden chair, not metal", top_k=10)
+    b, _ = search_memory(str(small_world_folder), probes_dir, "a wooden chair, not metal", top_k=10)
     assert a.hits and [h.to_json() for h in a.hits] == [h.to_json() for h in b.hits]
     # the best hit is the best of its scene in `frame query`
     best = a.hits[0]
@@ -98,16 +98,16 @@ def test_the_same_hits_from_every_engine(small_world: Path, probes_dir: Path, me
     assert one.ranked[0].object_id == best.object_id and one.ranked[0].score == best.score
 
 
-def test_cli_search(memory: str, probes_dir: Path, small_world: Path) -> None:
+def test_cli_search(memory: str, probes_dir: Path, small_world_folder: Path) -> None:
     args = ["search", "a ceramic vase", "--memory", memory, "--probes", str(probes_dir), "--top", "4"]
     r = runner.invoke(app, [*args, "--json"])
     assert r.exit_code == 0, r.output
     doc = json.loads(r.output)
-    assert len(doc["hits"]) == 4 and doc["n_scenes"] == len(MemoryStore(small_world).scene_ids())
+    assert len(doc["hits"]) == 4 and doc["n_scenes"] == len(MemoryStore(small_world_folder).scene_ids())
     assert doc["query"] == "a ceramic vase" and doc["decomposition"]["weights"]
     r = runner.invoke(app, args)
     assert r.exit_code == 0 and "  1. " in r.output and doc["hits"][0]["object_id"] in r.output
-    ids = MemoryStore(small_world).scene_ids()
+    ids = MemoryStore(small_world_folder).scene_ids()
     r = runner.invoke(app, [*args, "--json", "--scenes", f"{ids[3]},{ids[0]}"])
     assert r.exit_code == 0 and {h["scene_id"] for h in json.loads(r.output)["hits"]} <= {ids[0], ids[3]}
     r = runner.invoke(app, [*args, "--scenes", "house_0x0"])

@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from frame_retrieval.attributes import AssetMeta, MaterialPart, label_asset
+from frame_retrieval.memory.db import DbStore, export_folder, open_reader
 from frame_retrieval.memory.store import MemoryStore
 from frame_retrieval.vocab import FINE_CATEGORIES, N_ATTRIBUTES
 from frame_retrieval.world import GENERATOR_VERSION, WORLD_NAME, WorldError, build_world, load_visual_text_tower
@@ -20,8 +21,8 @@ from frame_retrieval.world.perception import PerceptionConfig
 
 
 @pytest.fixture(scope="module")
-def store(small_world: Path) -> MemoryStore:
-    return MemoryStore(small_world)
+def store(small_world: Path) -> DbStore | MemoryStore:
+    return open_reader(small_world)
 
 
 @pytest.fixture(scope="module")
@@ -170,9 +171,34 @@ def test_generator_is_deterministic_in_memory() -> None:
 @pytest.mark.slow
 def test_build_twice_same_bytes(small_world: Path, world_cache_dir: Path, tmp_path: Path) -> None:
     again = build_world("small", 0, tmp_path / "again", cache_dir=world_cache_dir)
-    for rel in ("world.json", "assets.json", "text_tower.safetensors", "memory.json",
-                "scenes/house_000.json", "scenes/house_000.safetensors", "scenes/house_023.safetensors"):
+    for rel in ("world.json", "assets.json", "text_tower.safetensors"):
         assert (small_world / rel).read_bytes() == (again / rel).read_bytes(), rel
+    # the memory: the same content (the database file records when its schema was made, so bytes differ), and
+    # the exports byte-identical
+    with open_reader(small_world) as a, open_reader(again) as b:
+        assert a.content_hash(include_caches=True) == b.content_hash(include_caches=True)
+        ea, eb = export_folder(a, tmp_path / "export-a"), export_folder(b, tmp_path / "export-b")
+    for rel in ("memory.json", "scenes/house_000.json", "scenes/house_000.safetensors", "scenes/house_023.safetensors"):
+        assert (ea / rel).read_bytes() == (eb / rel).read_bytes(), rel
+
+
+def test_world_memory_is_a_database_and_rebuild_replaces_it(small_world: Path, world_cache_dir: Path,
+                                                              tmp_path: Path) -> None:
+    """`frame world build` writes DIR/memory.db (no folder-format files); building again over a world (also one
+    made before the database store, with memory.json + scenes/) leaves one memory.db with the same content."""
+    assert (small_world / "memory.db").is_file()
+    assert not (small_world / "memory.json").exists() and not (small_world / "scenes").exists()
+    assert json.loads((small_world / "world.json").read_text())["files"]["memory"] == "memory.db"
+    with open_reader(small_world) as store:
+        assert isinstance(store, DbStore) and store.engine == "sqlite"
+        want = store.content_hash()
+        old = export_folder(store, tmp_path / "w")  # an old-style world folder: memory.json + scenes/
+    for name in ("world.json", "assets.json", "text_tower.safetensors"):
+        (old / name).write_bytes((small_world / name).read_bytes())
+    build_world("small", 0, old, cache_dir=world_cache_dir)
+    assert not (old / "memory.json").exists() and not (old / "scenes").exists()
+    with open_reader(old) as store:
+        assert isinstance(store, DbStore) and store.content_hash() == want
 
 
 def test_text_tower(small_world: Path, scenes: list) -> None:

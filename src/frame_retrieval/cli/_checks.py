@@ -51,6 +51,25 @@ def check_out_dir(path: Path | None, option: str = "--out") -> None:
         fail(problem + ".")
 
 
+def check_memory_out(out: str, option: str = "--out") -> None:
+    """End the command when ``out`` cannot receive a memory: a ``postgresql://`` URL passes (the server answers for
+    itself); an SQLite file path (``*.db``, ``*.sqlite``, ``*.sqlite3``) needs a writable folder to live in; any
+    other path must be (or become) a writable folder, which then holds ``memory.db``."""
+    from frame_retrieval.memory.db import SQLITE_SUFFIXES, is_postgres_location
+
+    if is_postgres_location(out):
+        return
+    p = Path(out)
+    if p.suffix in SQLITE_SUFFIXES and not p.is_dir():
+        problem = out_dir_problem(p.absolute().parent, option)
+        if p.exists() and not os.access(p, os.W_OK):
+            problem = f"{option} {p}: the file is not writable by you (permission denied); choose a file you can write"
+    else:
+        problem = out_dir_problem(p, option)
+    if problem:
+        fail(problem + ".")
+
+
 def os_error_message(exc: OSError) -> str:
     """One readable line for an OSError: ``"<path>: permission denied"`` instead of ``[Errno 13] ...``."""
     what = (exc.strerror or str(exc)).rstrip(".")

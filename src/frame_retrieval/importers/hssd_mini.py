@@ -19,11 +19,9 @@ Each house becomes one text-only scene memory. What comes from where (docs/real-
 from __future__ import annotations
 
 import logging
-import os
 import re
-import shutil
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +29,6 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import attributes as attr_rules
-from frame_retrieval._io import make_temp_dir
 from frame_retrieval.importers._stats import LabelCounts
 from frame_retrieval.memory.model import ObjectNode, Scene
 from frame_retrieval.vocab import MIN_POSITIVES
@@ -266,21 +263,6 @@ def load_captions(captions_file: Path) -> dict[str, str]:
     return {str(k): str(v) for k, v in captions.items() if isinstance(v, str)}
 
 
-def _prepare_out(out: Path, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"--out {out} is a file; give a folder for the memory root.")
-    if out.is_dir() and any(out.iterdir()):
-        if not force:
-            raise FileExistsError(
-                f"--out {out} is not empty. Choose an empty folder, or pass --force to replace the memory root there."
-            )
-        if not (out / "memory.json").exists():
-            raise FileExistsError(
-                f"--out {out} is not empty and holds no memory.json, so it is not a memory root; --force only "
-                "replaces a memory root. Choose another folder."
-            )
-
-
 def import_hssd_mini(
     scenes_dir: str | Path,
     captions_file: str | Path,
@@ -293,26 +275,27 @@ def import_hssd_mini(
 ) -> ImportSummary:
     """Import hssd-mini houses into a memory root at ``out``; returns the summary.
 
-    The memory is written into a temporary sibling folder and moved into place at the end, so a failed import
-    leaves any previous memory at ``out`` untouched.
+    The memory is written by :func:`frame_retrieval.memory.db.write_scenes` in one transaction, so a failed or
+    killed import leaves any previous memory at ``out`` as it was.
 
     Args:
         scenes_dir: folder of ``<scene>.json`` files.
         captions_file: JSON object asset key -> caption.
-        out: memory root to create; must be empty or absent unless ``force`` (which replaces a memory root only).
+        out: a folder (the memory is ``<folder>/memory.db``), an SQLite file or a ``postgresql://`` URL; must hold no
+            memory unless ``force`` (which replaces that memory).
         text_encoder: encoder spec for :func:`frame_retrieval.encoders.load_text_encoder` (None = bundled MiniLM).
         scene_ids: import only these houses (default: all files in ``scenes_dir``).
-        force: replace an existing memory root at ``out``.
+        force: replace an existing memory at ``out``.
         part_captions: give a ``<hash>_part_<N>`` object its base asset's caption when it has none of its own.
         progress: progress bars (on a terminal).
     """
     from frame_retrieval.encoders import load_text_encoder
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import check_write_target, write_scenes
 
-    scenes_dir, captions_file, out = Path(scenes_dir), Path(captions_file), Path(out)
+    scenes_dir, captions_file = Path(scenes_dir), Path(captions_file)
     if not scenes_dir.is_dir():
         raise FileNotFoundError(f"Scenes folder {scenes_dir} does not exist; pass the hssd-mini 'scenes' folder.")
-    _prepare_out(out, force)
+    check_write_target(out, force=force)
     captions = load_captions(captions_file)
     files = sorted(scenes_dir.glob("*.json"))
     if scene_ids is not None:
@@ -325,16 +308,12 @@ def import_hssd_mini(
         raise FileNotFoundError(f"No *.json scene files in {scenes_dir}.")
 
     encoder = load_text_encoder(text_encoder)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = make_temp_dir(f".{out.name}.", ".import", out.parent)  # the umask's folder mode, not mkdtemp's 0700
     summary = ImportSummary(text_encoder=encoder.name, out=str(out))
-    try:
-        store = MemoryStore.create(
-            tmp,
-            meta={"source": SOURCE_NAME, "synthetic": False, "text_only": True, "text_encoder": encoder.name,
-                  "part_captions": part_captions},
-        )
-        counts = LabelCounts()
+    counts = LabelCounts()
+    meta = {"source": SOURCE_NAME, "synthetic": False, "text_only": True, "text_encoder": encoder.name,
+            "part_captions": part_captions}
+
+    def scenes() -> Iterator[Scene]:
         from frame_retrieval._progress import progress_iter
 
         for path in progress_iter(files, "import hssd-mini: houses", "house", enabled=progress, leave=True):
@@ -343,24 +322,20 @@ def import_hssd_mini(
             emb = encoder.encode(texts, progress=progress) if texts else np.zeros((0, encoder.dim), np.float32)
             scene.arrays["text"] = np.asarray(emb, dtype=np.float32).reshape(len(texts), -1)
             scene.meta["text_encoder"] = encoder.name
-            store.save(scene)
             summary.objects_per_house[scene.scene_id] = scene.n_objects
             summary.structure_per_house[scene.scene_id] = skipped
             for k, v in how.items():
                 summary.captions[k] = summary.captions.get(k, 0) + v
             counts.add(scene.objects)
-        summary.in_vocabulary = counts.in_vocabulary
-        summary.with_super = counts.with_super
-        summary.with_product_material = counts.with_material
-        summary.labelled_share = counts.labelled_share()
-        summary.positives = counts.positives()
-        summary.too_few_positives = [a for a, n in summary.positives.items() if n < MIN_POSITIVES]
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            yield scene
+
+    summary.out = write_scenes(out, meta, scenes(), force=force)
+    summary.in_vocabulary = counts.in_vocabulary
+    summary.with_super = counts.with_super
+    summary.with_product_material = counts.with_material
+    summary.labelled_share = counts.labelled_share()
+    summary.positives = counts.positives()
+    summary.too_few_positives = [a for a, n in summary.positives.items() if n < MIN_POSITIVES]
     log.info("imported %d houses, %d objects into %s", len(summary.objects_per_house), summary.n_objects, out)
     return summary
 

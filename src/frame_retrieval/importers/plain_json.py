@@ -26,9 +26,7 @@ import difflib
 import json
 import logging
 import math
-import os
 import re
-import shutil
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -38,7 +36,6 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import attributes as attr_rules
-from frame_retrieval._io import make_temp_dir
 from frame_retrieval.importers._stats import LabelCounts
 from frame_retrieval.limits import InputLimitError, InputLimits, check_json_depth, describe_unicode_error
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
@@ -242,29 +239,6 @@ class ImportReport:
 
 
 # ---------------------------------------------------------------------------------------------- writing
-def _prepare_out(out: Path, force: bool, append: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"--out {out} is a file; give a folder for the memory root.")
-    if append:
-        if out.is_dir() and any(out.iterdir()) and not (out / "memory.json").exists():
-            raise FileExistsError(
-                f"--out {out} is not empty and holds no memory.json, so --append has no memory root to add to. "
-                "Choose a memory root or an empty folder."
-            )
-        return
-    if out.is_dir() and any(out.iterdir()):
-        if not force:
-            raise FileExistsError(
-                f"--out {out} is not empty. Choose an empty folder, pass --force to replace the memory root there, "
-                "or --append to add the scenes to it."
-            )
-        if not (out / "memory.json").exists():
-            raise FileExistsError(
-                f"--out {out} is not empty and holds no memory.json, so it is not a memory root; --force only "
-                "replaces a memory root. Choose another folder."
-            )
-
-
 def _check_append_compatible(store: Any, scenes: Sequence[Scene], force: bool) -> None:
     clash = [s.scene_id for s in scenes if s.scene_id in store]
     if clash and not force:
@@ -301,25 +275,24 @@ def write_memory(
     append: bool = False,
     progress: bool = False,
 ) -> ImportReport:
-    """Add the ``"text"`` array (when any object has a caption) and write ``scenes`` into a memory root.
+    """Add the ``"text"`` array (when any object has a caption) and write ``scenes`` into a database memory.
 
-    Without ``append`` the memory is written into a temporary sibling folder and moved into place at the end, so a
-    failed import leaves any previous memory at ``out`` untouched (``force`` replaces a memory root there). With
-    ``append`` the scenes are added to the memory root at ``out`` (created when absent), each scene saved
-    atomically; ``force`` then replaces scenes with the same id.
+    The memory is written by :func:`frame_retrieval.memory.db.write_scenes` in one transaction: a failed or killed
+    import leaves any previous memory at ``out`` as it was. ``force`` replaces the memory there (old and new never
+    both missing); ``append`` adds the scenes to it (created when absent; ``force`` then replaces scenes with the
+    same id), and two processes appending at once both keep every scene.
 
     Args:
         scenes: the scenes (arrays other than ``"text"`` already set), in import order.
-        out: the memory root.
+        out: a folder (the memory is ``<folder>/memory.db``), an SQLite file or a ``postgresql://`` URL.
         report: filled in place (objects per scene, arrays, label stats) and returned.
         memory_meta: the memory root's metadata (when it is created).
         text_encoder: spec for :func:`frame_retrieval.encoders.load_text_encoder` (None = bundled MiniLM); only
             loaded when some object has a caption.
     """
-    from frame_retrieval.memory.store import MemoryStore
+    from frame_retrieval.memory.db import check_write_target, write_scenes
 
-    out = Path(out)
-    _prepare_out(out, force, append)
+    check_write_target(out, force=force, append=append)
     texts_per_scene = [[o.caption or o.short_caption for o in s.objects] for s in scenes]
     if any(t for texts in texts_per_scene for t in texts):
         from frame_retrieval.encoders import load_text_encoder
@@ -336,23 +309,11 @@ def write_memory(
         scene.meta.setdefault("text_only", "visual" not in scene.arrays)
     meta = {**dict(memory_meta), "text_encoder": report.text_encoder}
 
-    if append:
-        store = MemoryStore.open(out) if (out / "memory.json").exists() else MemoryStore.create(out, meta=meta)
-        _check_append_compatible(store, scenes, force)
-        store.save_many(scenes, progress=progress)
-    else:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = make_temp_dir(f".{out.name}.", ".import", out.parent)  # the umask's folder mode, not mkdtemp's 0700
-        try:
-            store = MemoryStore.create(tmp, meta=meta)
-            store.save_many(scenes, progress=progress)
-            if out.exists():
-                shutil.rmtree(out)
-            os.replace(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-    report.out = str(out)
+    where = write_scenes(
+        out, meta, scenes, force=force, append=append, progress=progress,
+        check_append=lambda store, new: _check_append_compatible(store, new, force),
+    )
+    report.out = where
     for scene in scenes:
         report.objects_per_scene[scene.scene_id] = scene.n_objects
         for name, arr in scene.arrays.items():

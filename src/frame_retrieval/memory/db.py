@@ -35,7 +35,7 @@ import os
 import re
 import sqlite3
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
@@ -386,8 +386,8 @@ class DbStore:
         """
         engine = cls._engine_for(location, creating=True)
         meta_doc = _jsonable(dict(meta or {}), engine.describe(), "meta")
-        if isinstance(engine, _SQLite):
-            engine.path.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(engine, _SQLite) and not engine.path.exists():
+            return cls._create_sqlite_file(engine.path, meta_doc, scenes, progress)
         store = cls(engine)
         try:
             store._migrate(create=True, meta=meta_doc, scenes=scenes, progress=progress)
@@ -395,6 +395,47 @@ class DbStore:
             store.close()
             raise
         return store
+
+    @classmethod
+    def _create_sqlite_file(
+        cls, path: Path, meta_doc: dict[str, Any], scenes: Iterable[Scene] | None, progress: bool
+    ) -> DbStore:
+        """Build a new SQLite memory in a temporary file beside ``path`` and link it into place when complete.
+
+        Readers never see a half-built memory, a killed creation leaves only a ``.memory.db.*.creating`` file (no
+        memory), and ``os.link`` never replaces: of two processes creating one memory at once, the second gets
+        :class:`MemoryExistsError` and the first's memory is kept whole."""
+        import tempfile
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".creating", dir=path.parent)
+        os.close(fd)
+        tmp = Path(name)
+        try:
+            store = cls(_SQLite(tmp))
+            try:
+                store._migrate(create=True, meta=meta_doc, scenes=scenes, progress=progress)
+                store._conn.execute("PRAGMA journal_mode = DELETE")  # fold the WAL in: one self-contained file
+            finally:
+                store.close()
+            os.chmod(tmp, 0o666 & ~_umask())
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise MemoryExistsError(
+                    f"{path}: a memory already exists here (another process created it first). Fix: "
+                    + fix("open it with open_store(location), or choose another location",
+                          "pass --append to add to it, --force to replace it, or choose another destination")
+                ) from None
+            except OSError:  # a file system without hard links: a rename (not atomic against a racing creator)
+                if path.exists():
+                    raise MemoryExistsError(f"{path}: a memory already exists here") from None
+                os.replace(tmp, path)
+        finally:
+            for leftover in (tmp, Path(f"{tmp}-wal"), Path(f"{tmp}-shm"), Path(f"{tmp}-journal")):
+                with suppress(OSError):
+                    leftover.unlink()
+        return cls.open(path)
 
     def _migrate(
         self,
@@ -1290,6 +1331,145 @@ def import_folder(
     return store
 
 
+def check_write_target(out: str | os.PathLike[str], *, force: bool = False, append: bool = False) -> str:
+    """Refuse early (before any encoding work) when :func:`write_scenes` would refuse ``out``; returns the location
+    the memory will be written to (an SQLite file path or the URL).
+
+    Raises:
+        FileExistsError: ``out`` holds a memory and neither ``force`` nor ``append`` is given, or holds other files.
+    """
+    return str(_write_target(out, force=force, append=append)[0])
+
+
+def _write_target(
+    out: str | os.PathLike[str], *, force: bool, append: bool
+) -> tuple[str | Path, bool, Path | None]:
+    """``(location, a memory exists there, a folder holding an old JSON memory or None)`` for a writer."""
+    loc = memory_location(out)
+    legacy: Path | None = None
+    if isinstance(loc, Path):
+        if loc.is_file() and not _is_sqlite_file(loc):
+            raise FileExistsError(f"--out {loc} is a file and not an SQLite memory; give a folder or a new *.db path.")
+        if loc.is_dir():
+            db_file = loc / DB_NAME
+            if not db_file.exists():
+                if (loc / INDEX_NAME).exists():
+                    legacy = loc
+                elif any(loc.iterdir()):
+                    raise FileExistsError(
+                        f"--out {loc} is not empty and holds no memory ({DB_NAME} or {INDEX_NAME}), so it is not a "
+                        "memory root. Choose an empty or new folder."
+                    )
+            loc = db_file
+        elif loc.suffix not in SQLITE_SUFFIXES:
+            loc = loc / DB_NAME
+        exists = loc.exists()
+    else:
+        exists = _postgres_has_memory(loc)
+    if legacy is not None and not (force or append):
+        raise FileExistsError(
+            f"--out {legacy} holds a memory (the JSON + safetensors folder format). Pass --force to replace it, "
+            "--append to add the scenes to it (either moves it to memory.db), or choose an empty folder."
+        )
+    if exists and not (force or append):
+        raise FileExistsError(
+            f"--out {os.fspath(out)} already holds a memory"
+            + ("" if os.fspath(out) == str(loc) else f" ({loc})")
+            + ". Pass --force to replace it, --append to add the scenes to it, or choose another destination."
+        )
+    return loc, exists, legacy
+
+
+def write_scenes(
+    out: str | os.PathLike[str],
+    meta: Mapping[str, Any],
+    scenes: Iterable[Scene],
+    *,
+    force: bool = False,
+    append: bool = False,
+    check_append: Callable[[DbStore | MemoryStore, Sequence[Scene]], None] | None = None,
+    progress: bool = False,
+) -> str:
+    """Write ``scenes`` to the database memory at ``out``: what ``frame world build`` and every importer call.
+
+    ``out`` is a ``postgresql://`` URL, an SQLite file (``*.db``, ``*.sqlite``, ``*.sqlite3``) or a folder (the
+    memory is then ``<folder>/memory.db``). Every outcome is one transaction:
+
+    - a new memory: built in a temporary file and linked into place (SQLite) or created in one transaction
+      (PostgreSQL); killed, there is no memory, not a half one;
+    - ``force``: the existing memory's scenes and meta are replaced in one transaction (readers see the old memory
+      or the new one, never none);
+    - ``append``: the scenes are added (same ids replaced only with ``force``, as ``check_append`` decides) in one
+      transaction; two processes appending to one memory at once both keep every scene.
+
+    A folder holding an old JSON + safetensors memory (``memory.json``, no ``memory.db``) is moved to
+    ``memory.db``: with ``append`` its scenes and the new ones are written in one creation, with ``force`` only the
+    new ones; the old ``memory.json`` and ``scenes/`` are removed once the database is committed.
+
+    Args:
+        out: where the memory is (see above).
+        meta: the memory's meta (used when it is created or, with ``force``, replaced).
+        scenes: the scenes to write, in order (a generator is consumed once, streaming, when no append is needed).
+        check_append: called with the existing store and the new scenes before an append (raise to refuse).
+    Returns:
+        The location written (the SQLite file's path or the URL).
+    Raises:
+        FileExistsError: a memory (or other files) exists at ``out`` and neither ``force`` nor ``append`` is given.
+        MemoryFormatError: a scene breaks the format (nothing is written then).
+    """
+    import shutil
+
+    loc, exists, legacy = _write_target(out, force=force, append=append)
+    where = str(loc)
+    if append:
+        scenes = list(scenes)
+    appended = scenes  # what an append to an existing memory adds
+    if legacy is not None:
+        old = MemoryStore(legacy)
+        new_scenes = list(scenes)
+        appended = new_scenes
+        if append:
+            if check_append is not None:
+                check_append(old, new_scenes)
+            new_ids = {s.scene_id for s in new_scenes}
+            kept = (s for s in old.iter_scenes() if s.scene_id not in new_ids)
+            meta, scenes = old.meta, [*kept, *new_scenes]
+        else:
+            scenes = new_scenes
+    if not exists:
+        try:
+            DbStore.create(loc, meta, scenes, progress=progress).close()
+        except MemoryExistsError:
+            if not append:  # another process created it between our check and our link
+                raise FileExistsError(f"--out {where}: another process created a memory here first.") from None
+        else:
+            if legacy is not None:
+                with suppress(OSError):
+                    (legacy / INDEX_NAME).unlink()
+                shutil.rmtree(legacy / "scenes", ignore_errors=True)
+                logger.info("moved the folder memory at %s to %s", legacy, where)
+            return where
+    with DbStore.open(loc) as store:
+        if append:
+            seq = list(appended)
+            if check_append is not None:
+                check_append(store, seq)
+            store.save_many(seq, progress=progress)
+        else:
+            store.save_many(scenes, progress=progress, replace_all=True, meta=meta)
+    return where
+
+
+def _postgres_has_memory(url: str) -> bool:
+    """Whether the PostgreSQL location holds a FRAME memory (its schema has a ``schema_version`` table)."""
+    engine = _Postgres(url)
+    conn = engine.connect()
+    try:
+        return bool(engine.has_table(conn, "schema_version"))
+    finally:
+        conn.close()
+
+
 def export_folder(
     store: DbStore | MemoryStore, out: str | os.PathLike[str], *, progress: bool = False
 ) -> Path:
@@ -1333,6 +1513,7 @@ __all__ = [
     "MemoryExistsError",
     "SceneReader",
     "check_store",
+    "check_write_target",
     "create_store",
     "describe_store",
     "export_folder",
@@ -1344,4 +1525,5 @@ __all__ = [
     "memory_location",
     "open_reader",
     "open_store",
+    "write_scenes",
 ]

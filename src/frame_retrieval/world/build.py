@@ -2,7 +2,7 @@
 
 Layout of a world folder (it *is* a memory root, so every command that takes a memory also takes a world)::
 
-    DIR/memory.json, DIR/scenes/...     the scene memories (via MemoryStore), one per house
+    DIR/memory.db                       the scene memories, one per house (an SQLite memory, memory.db.DbStore)
     DIR/world.json                      name "frame-synthetic", seed, size, generator version, synthetic: true,
                                         perception (calibration) parameters, inventory parameters, counts
     DIR/assets.json                     the catalogue: raw metadata of every asset (no labels)
@@ -19,6 +19,7 @@ import logging
 import os
 import shutil
 import time
+from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Literal
@@ -51,6 +52,7 @@ CACHE_DIR = "cache/embeddings"
 N_HOUSES: dict[str, int] = {"full": 168, "small": 24}
 WorldSize = Literal["small", "full"]
 #: files and folders a world owns in its folder (removed before a rebuild)
+# what a rebuild replaces (memory.json and scenes/ are the memory of worlds built before the database store)
 _OWNED = ("memory.json", "scenes", WORLD_FILE, ASSETS_FILE, TOWER_FILE)
 
 
@@ -174,8 +176,8 @@ def build_world(
     t0 = time.perf_counter()
 
     from frame_retrieval.encoders import EmbeddingCache, cached_encode, load_text_encoder
+    from frame_retrieval.memory.db import DB_NAME, write_scenes
     from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
-    from frame_retrieval.memory.store import MemoryStore
 
     enc = encoder if encoder is not None else load_text_encoder(None)
     cache = EmbeddingCache(Path(cache_dir) if cache_dir is not None else out_p / CACHE_DIR)
@@ -220,39 +222,42 @@ def build_world(
 
     # 4. scenes
     world_meta = {"world": WORLD_NAME, "seed": seed, "size": size, "version": GENERATOR_VERSION, "synthetic": True}
-    store = MemoryStore.create(out_p, {**world_meta, "source": WORLD_NAME, "encoder": enc.name, "text_encoder": enc.name})
-    n_objects = 0
-    for i, h in enumerate(_bar(houses, progress, desc="world build: scenes", unit="scene")):
-        rows = np.array([row_of[p.asset.asset_id] for p in h.objects], dtype=np.int64)
-        view = np.random.default_rng([seed, 5, i]).standard_normal((len(rows), text_dim)) / np.sqrt(text_dim)
-        z = base[rows] + cfg.view_noise * view
-        visual = projection.project(z.astype(np.float32))
-        text = cap_vecs[rows]
-        objs = [
-            ObjectNode(
-                object_id=p.object_id,
-                asset_id=p.asset.asset_id,
-                category=p.asset.category,
-                labels=dict(labels[p.asset.asset_id]),
-                center=_round3(p.center),
-                size=_round3(p.size),
-                room=p.room_id,
-                caption=caps[p.asset.asset_id][0],
-                short_caption=caps[p.asset.asset_id][1],
-                extra={"placement": p.placement, "super_category": p.asset.super_category},
+
+    def scenes() -> Iterator[Scene]:
+        for i, h in enumerate(_bar(houses, progress, desc="world build: scenes", unit="scene")):
+            rows = np.array([row_of[p.asset.asset_id] for p in h.objects], dtype=np.int64)
+            view = np.random.default_rng([seed, 5, i]).standard_normal((len(rows), text_dim)) / np.sqrt(text_dim)
+            z = base[rows] + cfg.view_noise * view
+            visual = projection.project(z.astype(np.float32))
+            text = cap_vecs[rows]
+            objs = [
+                ObjectNode(
+                    object_id=p.object_id,
+                    asset_id=p.asset.asset_id,
+                    category=p.asset.category,
+                    labels=dict(labels[p.asset.asset_id]),
+                    center=_round3(p.center),
+                    size=_round3(p.size),
+                    room=p.room_id,
+                    caption=caps[p.asset.asset_id][0],
+                    short_caption=caps[p.asset.asset_id][1],
+                    extra={"placement": p.placement, "super_category": p.asset.super_category},
+                )
+                for p in h.objects
+            ]
+            scene = Scene(
+                scene_id=h.house_id,
+                objects=objs,
+                arrays={"visual": visual, "text": np.ascontiguousarray(text, dtype=np.float32)},
+                edges=[Edge(a, r, b) for a, r, b in h.edges],
+                rooms=[Room(rid, rtype) for rid, rtype, _ in h.rooms],
+                meta={**world_meta, "house_style": h.style, "text_encoder": enc.name},
             )
-            for p in h.objects
-        ]
-        scene = Scene(
-            scene_id=h.house_id,
-            objects=objs,
-            arrays={"visual": visual, "text": np.ascontiguousarray(text, dtype=np.float32)},
-            edges=[Edge(a, r, b) for a, r, b in h.edges],
-            rooms=[Room(rid, rtype) for rid, rtype, _ in h.rooms],
-            meta={**world_meta, "house_style": h.style, "text_encoder": enc.name},
-        )
-        store.save(scene)
-        n_objects += len(objs)
+            yield scene
+
+    memory_meta = {**world_meta, "source": WORLD_NAME, "encoder": enc.name, "text_encoder": enc.name}
+    write_scenes(out_p / DB_NAME, memory_meta, scenes(), force=True)
+    n_objects = sum(len(h.objects) for h in houses)
 
     # 5. text tower, catalogue, world.json
     tower_meta = {**world_meta, "encoder": enc.name, "text_dim": text_dim, "visual_dim": projection.dim}
@@ -269,7 +274,7 @@ def build_world(
         "synthetic": True,
         "description": "Embedded synthetic stand-in for HSSD with simulated perception; numbers from it are synthetic.",
         "memory_root": ".",
-        "files": {"assets": ASSETS_FILE, "text_tower": TOWER_FILE, "memory_index": "memory.json"},
+        "files": {"assets": ASSETS_FILE, "text_tower": TOWER_FILE, "memory": DB_NAME},
         "encoder": enc.name,
         "text_dim": text_dim,
         "visual_dim": projection.dim,
