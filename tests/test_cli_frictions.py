@@ -406,7 +406,7 @@ def test_store_probes_and_import_roots_follow_the_umask(tmp_path: Path, umask_02
     import_scene_graphs(f, tmp_path / "imported", text_encoder="hashing:16")
     root = tmp_path / "imported"
     assert _mode(root) == 0o750  # was 0700 (mkdtemp) whatever the umask
-    assert _mode(root / "memory.json") == 0o640 and _mode(root / "scenes" / "s1.json") == 0o640
+    assert _mode(root / "memory.db") == 0o640  # the SQLite memory (built in a 0600 temporary file, then linked)
 
 
 # ---------------------------------------------------------------------------------------------- 4. CLI words

@@ -40,6 +40,7 @@ from frame_retrieval.memory.db import (
     import_folder,
     memory_content_hash,
     open_store,
+    write_scenes,
 )
 
 PG_SKIP_MESSAGE = (
@@ -153,7 +154,8 @@ def assert_same_scene(a: Scene, b: Scene) -> None:
 
 
 # ------------------------------------------------------------------------------------------------------ round trip
-def test_round_trip_with_folder_store_on_small_world(small_world: Path, location: str, tmp_path: Path) -> None:
+def test_round_trip_with_folder_store_on_small_world(small_world_folder: Path, location: str, tmp_path: Path) -> None:
+    small_world = small_world_folder  # the small world's memory in the folder format
     folder = MemoryStore(small_world)
     with import_folder(small_world, location) as store:
         assert store.scene_ids() == folder.scene_ids()
@@ -443,10 +445,16 @@ def test_reader_never_fails_nor_sees_a_torn_scene(location: str) -> None:
 
 
 # ------------------------------------------------------------------------------------------------------ killed writers
+#: Kill rounds per operation mix, signal and engine (the issue asks for 20; FRAME_KILL_ROUNDS=N for more or fewer).
+KILL_ROUNDS = int(os.environ.get("FRAME_KILL_ROUNDS", "20"))
+
+
 def _op(state: dict[str, Scene], i: int) -> tuple[str, Any]:
     """Operation ``i`` of the killed writer's deterministic sequence, applied to the model ``state``; returns what
-    the store must do: ("save", scene) | ("cache", (scene_id, info, scores, object_ids)) | ("remove", scene_id)."""
-    kind = i % 4
+    the store must do: ("save", scene) | ("cache", (scene_id, info, scores, object_ids)) | ("add", (scene_id,
+    nodes, rows)) | ("drop", (scene_id, object_ids)) | ("remove", scene_id). The six kinds cycle: a new scene, a
+    replace, an incremental cache update, objects added, objects removed, a scene removed."""
+    kind = i % 6
     if kind == 0 or not state:  # a new scene
         scene = make_scene(f"k{i}", i, n=40)
         state[scene.scene_id] = scene
@@ -465,6 +473,20 @@ def _op(state: dict[str, Scene], i: int) -> tuple[str, Any]:
         scene.meta = {**scene.meta, "caches": {**scene.meta["caches"], "cache.p": info}}
         state[sid] = scene
         return "cache", (sid, info, block, ids)
+    if kind == 3:  # two objects added, with their rows in every array (score cache included)
+        scene = copy.deepcopy(state[sid])
+        nodes = [ObjectNode(f"n{i}_{j}", "asset_new", "table", labels={"cat_table": True}, center=(1.0, 2.0, 0.5),
+                            size=(1.0, 1.0, 0.75), caption=f"added {i}") for j in range(2)]
+        rows = {name: np.full((2, arr.shape[1]), i + 0.5, dtype=np.float32) for name, arr in scene.arrays.items()}
+        scene.add_objects(nodes, rows)
+        state[sid] = scene
+        return "add", (sid, nodes, rows)
+    if kind == 4 and state[sid].n_objects > 1:  # the first object removed (its rows, score rows and edges)
+        scene = copy.deepcopy(state[sid])
+        ids = scene.object_ids[:1]
+        scene.remove_objects(ids)
+        state[sid] = scene
+        return "drop", (sid, ids)
     if len(state) > 2:
         del state[sid]
         return "remove", sid
@@ -491,6 +513,10 @@ def _killed_writer(location: str, log_path: str) -> None:
             elif what == "cache":
                 sid, info, block, ids = arg
                 store.update_cache(sid, "cache.p", info, block, ids)
+            elif what == "add":
+                store.add_objects(*arg)
+            elif what == "drop":
+                store.remove_objects(*arg)
             else:
                 store.remove(arg)
             log.write(f"{i}\n")
@@ -508,17 +534,18 @@ def test_killed_writer_leaves_exactly_the_committed_changes(
     new_location: Callable[[], str], tmp_path: Path, sig: signal.Signals
 ) -> None:
     rng = random.Random(sig.value)
-    for round_ in range(3):
+    kinds_hit: set[int] = set()
+    for round_ in range(KILL_ROUNDS):
         location = new_location()
         create_store(location).close()
         log_path = tmp_path / f"log-{sig.name}-{round_}.txt"
         proc = _FORK.Process(target=_killed_writer, args=(location, str(log_path)))
         proc.start()
         deadline = time.monotonic() + 60
-        while not (log_path.exists() and log_path.read_text().startswith("ready\n")):
+        while not (log_path.exists() and log_path.read_text().startswith("ready\n0\n")):  # one op committed
             assert time.monotonic() < deadline and proc.is_alive()
             time.sleep(0.005)
-        time.sleep(rng.uniform(0.05, 0.4))
+        time.sleep(rng.uniform(0.0, 0.4))
         os.kill(proc.pid, sig)
         proc.join(30)
         assert proc.exitcode is not None and proc.exitcode != 0
@@ -532,15 +559,69 @@ def test_killed_writer_leaves_exactly_the_committed_changes(
             # committed = the ops logged, or one more (killed between COMMIT and the log line); nothing else
             assert got in (_expected_hash(logged), _expected_hash(logged + 1)), (logged, store.scene_ids())
             assert store.version() in (logged, logged + 1)
+        kinds_hit.add(logged % 6)  # the operation that was running (or just committed) when the signal came
+    if KILL_ROUNDS >= 20:
+        assert len(kinds_hit) >= 3, kinds_hit  # the kills fell during different operations
 
 
 def _importer(location: str, folders: list[str], log_path: str) -> None:
+    """Replace the memory again and again (``--force``), alternately through ``frame memory import``'s function and
+    through ``write_scenes``, the writer of ``frame world build`` and every ``frame import``."""
     _sigint_raises()
     with open(log_path, "a", buffering=1) as log:
         log.write("ready\n")
         for i in range(100000):
-            import_folder(folders[i % 2], location, force=True).close()
+            folder = folders[i % 2]
+            if i % 4 < 2:
+                import_folder(folder, location, force=True).close()
+            else:
+                src = MemoryStore(folder)
+                write_scenes(location, src.meta, src.iter_scenes(), force=True)
             log.write(f"{i}\n")
+
+
+def _creator(locations: list[str], scenes_per_memory: int, log_path: str) -> None:
+    """Create new memories one after another (``write_scenes`` into a location that holds none)."""
+    _sigint_raises()
+    with open(log_path, "a", buffering=1) as log:
+        log.write("ready\n")
+        for i, loc in enumerate(locations):
+            write_scenes(loc, {"n": i}, (make_scene(f"s{j}", j, n=60) for j in range(scenes_per_memory)))
+            log.write(f"{i}\n")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_killed_creation_leaves_a_whole_memory_or_none(
+    new_location: Callable[[], str], tmp_path: Path, sig: signal.Signals
+) -> None:
+    n_scenes = 6
+    scene_hashes = {f"s{j}": scene_content_hash(make_scene(f"s{j}", j, n=60)) for j in range(n_scenes)}
+    rng = random.Random(sig.value + 7)
+    for round_ in range(KILL_ROUNDS):
+        locations = [new_location() for _ in range(40)]
+        log_path = tmp_path / f"create-{sig.name}-{round_}.txt"
+        proc = _FORK.Process(target=_creator, args=(locations, n_scenes, str(log_path)))
+        proc.start()
+        deadline = time.monotonic() + 60
+        while not (log_path.exists() and log_path.read_text().startswith("ready\n")):
+            assert time.monotonic() < deadline and proc.is_alive()
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.01, 0.3))
+        os.kill(proc.pid, sig)
+        proc.join(30)
+        assert proc.exitcode is not None and proc.exitcode != 0
+        done = len(log_path.read_text().split("\n")[1:-1])
+        assert done < len(locations), "the creator finished before the kill; the test proves nothing then"
+        for i, loc in enumerate(locations[: done + 1]):
+            try:
+                store = open_store(loc)
+            except MemoryFormatError:  # no memory: only the one being created when the signal came
+                assert i == done, (i, done)
+                write_scenes(loc, {"n": i}, [make_scene("s0", 0, n=60)])  # nothing half-made in the way
+                continue
+            with store:  # a whole memory: every scene, its meta, intact
+                assert store.check() == [] and store.meta == {"n": i}
+                assert store.content_hash() == memory_content_hash({"n": i}, scene_hashes), i
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
@@ -553,7 +634,7 @@ def test_killed_import_keeps_the_old_or_the_new_memory(location: str, tmp_path: 
     hashes = [MemoryStore(f).content_hash() for f in folders]
     import_folder(folders[1], location).close()
     rng = random.Random(sig.value)
-    for round_ in range(3):
+    for round_ in range(KILL_ROUNDS):
         with open_store(location) as store:
             before = store.content_hash()
         log_path = tmp_path / f"import-{sig.name}-{round_}.txt"

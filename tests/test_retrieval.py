@@ -16,6 +16,7 @@ from frame_retrieval.retrieval import (
     rank,
     retrieve,
     score_objects,
+    usable_terms,
 )
 
 
@@ -133,6 +134,53 @@ def test_top_k_answers_equal_the_full_ranking_cut(tmp_path: Path) -> None:
     full = answer_from_scores(scores, COLS, ids, d)
     for k in (1, 5, 37, 499, 500, 900):
         assert answer_from_scores(scores, COLS, ids, d, top_k=k).ranked == full.ranked[:k]
+
+
+def test_blocked_top_k_on_a_large_matrix_equals_the_full_ranking() -> None:
+    """From BLOCKED_TOP_K_FROM objects on, a top-k answer scores a float32 bound block by block and rescoring only
+    the rows near the k-th: the same rows, order and float64 scores as scoring every object, with heavy ties,
+    exclusions, several column layouts, a best block the sample misses, and scores outside [0, 1] (no shortcut)."""
+    from frame_retrieval.retrieval import BLOCKED_TOP_K_FROM, TOP_K_BLOCK, _blocked_top_k, _terms
+
+    rng = np.random.default_rng(5)
+    n = BLOCKED_TOP_K_FROM + TOP_K_BLOCK + 333  # a last block that is partial
+    ids = [f"o{i}" for i in range(n)]
+    ties = (rng.integers(0, 9, size=(n, len(COLS))) / 8).astype(np.float32)
+    smooth = rng.random((n, len(COLS)), dtype=np.float32)
+    hidden = np.zeros((n, len(COLS)), dtype=np.float32)
+    hidden[n // 3 : n // 3 + 30] = 1.0  # 30 best rows between the sample's strides
+    cases = {"ties": ties, "smooth": smooth, "fortran": np.asfortranarray(smooth), "hidden": hidden}
+    decs = [
+        D(weights={"cat_chair": 1.0}),
+        D(weights={"cat_chair": 1.0, "mat_wood": 0.5}, exclusions={"mat_metal": 0.25}),
+        D(weights={"mat_wood": 0.3, "mat_metal": 0.3, "cat_chair": 0.4}),
+    ]
+    for name, S in cases.items():
+        for d in decs:
+            full = answer_from_scores(S, COLS, ids, d)
+            for k in (1, 5, 40):
+                got = answer_from_scores(S, COLS, ids, d, top_k=k)
+                assert got.ranked == full.ranked[:k], (name, d, k)
+            w, e, _ = usable_terms(COLS, d)
+            assert _blocked_top_k(S, *_terms(COLS, w, e), 5) is not None, name  # the shortcut did run
+    # scores outside [0, 1] (not probe outputs): no shortcut, the full scoring, the same answer
+    wild = smooth * 40 - 20
+    w, e, _ = usable_terms(COLS, decs[1])
+    assert _blocked_top_k(wild, *_terms(COLS, w, e), 5) is None
+    assert answer_from_scores(wild, COLS, ids, decs[1], top_k=5).ranked == answer_from_scores(
+        wild, COLS, ids, decs[1]).ranked[:5]
+
+
+def test_scores_of_a_row_do_not_depend_on_the_other_rows() -> None:
+    """score_objects is element-wise: scoring a subset of rows gives bit-identical scores (the blocked top-k's
+    rescoring relies on it)."""
+    rng = np.random.default_rng(8)
+    S = rng.random((5000, len(COLS)), dtype=np.float32)
+    d = D(weights={"cat_chair": 0.7, "mat_wood": 0.2}, exclusions={"mat_metal": 0.1})
+    full = score_objects(S, COLS, d)
+    rows = np.sort(rng.choice(5000, size=37, replace=False))
+    assert np.array_equal(score_objects(S[rows], COLS, d), full[rows])
+    assert np.array_equal(score_objects(np.asfortranarray(S), COLS, d), full)
 
 
 def test_empty_weights_rank_nothing() -> None:

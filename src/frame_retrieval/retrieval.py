@@ -123,21 +123,98 @@ def score_objects(S: np.ndarray, columns: Sequence[str], decomposition: Decompos
     weights, exclusions, _ = usable_terms(columns, decomposition)
     if not weights and not exclusions:
         raise ValueError("The decomposition has no attribute with a probe and a positive weight; nothing to score.")
+    idx, coefs, ones = _terms(columns, weights, exclusions)
+    return _exact_scores(S, idx, coefs, ones)
+
+
+def _terms(
+    columns: Sequence[str], weights: Mapping[str, float], exclusions: Mapping[str, float]
+) -> tuple[list[int], np.ndarray, list[bool]]:
+    """The scoring terms in a fixed order (weights, then exclusions): column index, weight ``[m]`` float64, and
+    whether the term reads ``1 - S`` (an exclusion)."""
     col = {a: j for j, a in enumerate(columns)}
+    idx = [col[a] for a in weights] + [col[a] for a in exclusions]
+    coefs = np.array([*weights.values(), *exclusions.values()], dtype=np.float64)
+    return idx, coefs, [False] * len(weights) + [True] * len(exclusions)
+
+
+def _exact_scores(S: np.ndarray, idx: Sequence[int], coefs: np.ndarray, ones: Sequence[bool]) -> np.ndarray:
+    """The FRAME score ``[n]`` float64 of every row of ``S``: ``sum_j w_j * s_j`` (``w_j * (1 - s_j)`` for an
+    exclusion) over the terms in order, divided by ``sum_j w_j``. Element by element in float64 (no BLAS), so a
+    row's score does not depend on which other rows are scored with it (the blocked top-k rescoring relies on it)."""
     num = np.zeros(S.shape[0], dtype=np.float64)
-    den = 0.0
-    if weights:
-        idx = [col[a] for a in weights]
-        w = np.fromiter(weights.values(), dtype=np.float64, count=len(weights))
-        num += S[:, idx].astype(np.float64) @ w
-        den += float(w.sum())
-    if exclusions:
-        idx = [col[a] for a in exclusions]
-        w = np.fromiter(exclusions.values(), dtype=np.float64, count=len(exclusions))
-        num += (1.0 - S[:, idx].astype(np.float64)) @ w
-        den += float(w.sum())
-    out: np.ndarray = num / den
+    term = np.empty(S.shape[0], dtype=np.float64)
+    for j, w, one in zip(idx, coefs, ones, strict=True):
+        if one:
+            np.subtract(1.0, S[:, j], out=term, dtype=np.float64)  # 1 - s, exact in float64 for a float32 s
+            np.multiply(term, w, out=term)
+        else:
+            np.multiply(S[:, j], w, out=term, dtype=np.float64)  # s (float32 -> float64, exact) times w
+        np.add(num, term, out=num)
+    out: np.ndarray = num / float(coefs.sum())
     return out
+
+
+#: From this many objects on, :func:`answer_from_scores` with ``top_k`` finds the answer in blocks (see
+#: :func:`_blocked_top_k`): one pass over the query's columns instead of scoring every object in float64.
+BLOCKED_TOP_K_FROM = 50_000
+#: Rows per block of that pass (its float32 temporaries stay in the CPU cache).
+TOP_K_BLOCK = 65_536
+_U32 = 2.0**-24  # float32 unit roundoff
+
+
+def _blocked_top_k(
+    S: np.ndarray, idx: Sequence[int], coefs: np.ndarray, ones: Sequence[bool], k: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The rows of the ``k`` best scores and their exact scores (``[k]`` int64, ``[k]`` float64), the same as
+    ``rank(_exact_scores(S, ...), k)``, ties included, or None when the shortcut does not apply (then score all).
+
+    A float32 bound ``b_i = sum_j c_j s_ij`` (``c_j = -w_j`` for an exclusion; the constant ``sum`` of exclusion
+    weights dropped) is computed block by block, in the cache. With scores in [0, 1] (probe outputs) its error is at
+    most ``e = (m + 2) u sum_j w_j`` (``u = 2**-24``). With ``t`` the k-th best bound of a strided sample, every row
+    whose bound is below ``t - 4e`` scores strictly below each of the >= k rows whose bound reaches ``t``; so only
+    the rows at or above ``t - 4e`` (a few) are scored exactly, by the same element-wise float64 rule as every
+    other answer, and ranked. None when fewer than k rows reach ``t``, or a sampled score is outside [0, 1].
+    """
+    n, m = S.shape[0], len(idx)
+    signed = np.where(np.asarray(ones), -coefs, coefs)
+    # the bound divided by the first weight (the same order), so the first column is added as it is
+    if signed[0] <= 0:  # no weight, only exclusions: score them all
+        return None
+    c32 = (signed / float(signed[0])).astype(np.float32)  # c32[0] == 1
+    step = max(1, n // RANK_SAMPLE_SIZE)
+    sample = np.stack([S[::step, j] for j in idx], axis=1).astype(np.float32)
+    if not (np.all(sample >= 0.0) and np.all(sample <= 1.0)):  # NaN fails both: not probe scores, score them all
+        return None
+    approx_sample = sample @ c32
+    t = float(-np.partition(-approx_sample, k - 1)[k - 1])
+    err = (m + 2) * _U32 * float(np.abs(c32).sum())
+    low = np.float32(t - 4.0 * err)
+    acc = np.empty(min(n, TOP_K_BLOCK), dtype=np.float32)
+    tmp = np.empty_like(acc)
+    rows: list[np.ndarray] = []
+    reach = 0  # rows whose bound reaches t
+    for start in range(0, n, TOP_K_BLOCK):
+        stop = min(n, start + TOP_K_BLOCK)
+        a, b = acc[: stop - start], tmp[: stop - start]
+        if m == 1:
+            a = S[start:stop, idx[0]]  # the bound is the column itself
+        else:
+            np.multiply(S[start:stop, idx[1]], c32[1], out=b)
+            np.add(S[start:stop, idx[0]], b, out=a)
+            for j, c in zip(idx[2:], c32[2:], strict=True):
+                np.multiply(S[start:stop, j], c, out=b)
+                np.add(a, b, out=a)
+        hit = np.flatnonzero(a >= low)
+        if hit.shape[0]:
+            rows.append(hit + start)
+            reach += int(np.count_nonzero(a[hit] >= t))
+    if reach < k:
+        return None
+    cand = np.concatenate(rows)
+    exact = _exact_scores(S[np.ix_(cand, np.asarray(idx))], range(m), coefs, ones)  # only the query's columns gathered
+    order = rank(exact, k)  # ``cand`` ascends, so ties by position are ties by row
+    return cand[order], exact[order]
 
 
 #: From this many scores on, a top-k first narrows the candidates with a threshold taken from a sample (:func:`rank`).
@@ -223,8 +300,20 @@ def answer_from_scores(
         )
         notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
         return Answer(ranked=[], dropped=dropped, note="; ".join(notes), scene_id=scene_id)
-    scores = score_objects(S, columns, decomposition)
-    order = rank(scores, top_k)
+    S = np.asarray(S)
+    if S.ndim != 2 or S.shape[1] != len(columns):
+        raise ValueError(f"S must be [n_objects, {len(columns)}] (one column per attribute); got shape {S.shape}.")
+    idx, coefs, ones = _terms(columns, weights, exclusions)
+    fast = None
+    if top_k is not None and top_k * 8 <= RANK_SAMPLE_SIZE and S.shape[0] >= BLOCKED_TOP_K_FROM:
+        fast = _blocked_top_k(S, idx, coefs, ones, top_k)
+    if fast is not None:
+        order, top_scores = fast
+        score_of = dict(zip(order.tolist(), top_scores.tolist(), strict=True))
+    else:
+        scores = _exact_scores(S, idx, coefs, ones)
+        order = rank(scores, top_k)
+        score_of = {int(i): float(scores[i]) for i in order}
     col = {a: j for j, a in enumerate(columns)}
     used = list(weights) + [a for a in exclusions if a not in weights]
     used_idx = [col[a] for a in used]
@@ -232,7 +321,7 @@ def answer_from_scores(
         RankedObject(
             object_id=object_ids[i],
             row=int(i),
-            score=float(scores[i]),
+            score=score_of[int(i)],
             evidence={a: float(S[i, j]) for a, j in zip(used, used_idx, strict=True)},
         )
         for i in order
