@@ -94,3 +94,28 @@ def test_cli_bench_json_shape(small_protocol: Path, tmp_path: Path) -> None:
         assert 0.0 <= fig["P@1"] <= fig["Hit@5"] <= 100.0 and fig["latency_ms"] > 0
     assert set(doc["per_class"]["zs-caption"]) <= {"C1", "C2", "C3", "C4", "C5", "C6"}
     assert doc["synthetic"] is True
+
+
+def test_cli_bench_on_a_database_world_equals_its_folder_export(small_world: Path, small_world_folder: Path,
+                                                                tmp_path: Path) -> None:
+    """`frame bench --world W` on the world as built (its memory in W/memory.db) gives the same figures as on the
+    same memory exported to the folder format (the store under the benchmark does not change its results)."""
+    import shutil
+
+    folder_world = tmp_path / "folder-world"
+    shutil.copytree(small_world_folder, folder_world)
+    for name in ("world.json", "assets.json", "text_tower.safetensors"):
+        shutil.copy(small_world / name, folder_world / name)
+    docs = []
+    for world in (small_world, folder_world):
+        res = CliRunner().invoke(
+            app,
+            ["bench", "--world", str(world), "--methods", "frame-oracle-vis,zs-caption", "--splits", "test",
+             "--out", str(tmp_path / f"r-{world.name}"), "--json"],
+        )
+        assert res.exit_code == 0, res.output
+        docs.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    a, b = docs
+    for m in ("frame-oracle-vis", "zs-caption"):
+        assert {k: v for k, v in a["methods"][m].items() if k != "latency_ms"} == {
+            k: v for k, v in b["methods"][m].items() if k != "latency_ms"}

@@ -105,8 +105,11 @@ def bench(
         if protocol is not None:
             proto = protocol
         elif world is not None:
-            if not (world / "memory.json").exists():
-                fail(f"{world} is not a world or memory folder (no memory.json). Build one with `frame world build`.")
+            from frame_retrieval.memory.db import is_memory
+
+            if not is_memory(world):
+                fail(f"{world} is not a world or memory folder (no memory.db or memory.json). Build one with "
+                     "`frame world build`.")
             proto = _protocol_from_world(world, seed)
         else:
             proto = ensure_default_protocol("small" if quick else "full", seed, progress)
