@@ -666,7 +666,7 @@ def _super_of(attr: str) -> str | None:
     return attr if FAMILY_OF[attr] == "super_category" else None
 
 
-def _assemble(items: list[_Item], oov: list[str], oov_nouns: list[str]) -> Decomposition:
+def _assemble(items: list[_Item], oov: list[str], oov_nouns: list[str], backend: str = "lexicon") -> Decomposition:
     live = [i for i, it in enumerate(items) if it.is_attr]
     notes: list[str] = []
     # "X or Y": a common super category, else each alternative weakly preferred
@@ -727,13 +727,18 @@ def _assemble(items: list[_Item], oov: list[str], oov_nouns: list[str]) -> Decom
     if not weights:
         notes.insert(0, NOTE_ONLY_EXCLUSIONS if exclusions else NOTE_NOTHING_RECOGNISED)
     return Decomposition(
-        weights=weights, exclusions=exclusions, unknown=unknown, note="; ".join(notes), backend="lexicon"
+        weights=weights, exclusions=exclusions, unknown=unknown, note="; ".join(notes), backend=backend
     )
 
 
 def _analyse(text: str) -> list[_Item]:
     """The matched items of ``text`` after every rule (the steps of the module docstring, in order)."""
-    items, ends, flags = _match(tokenize(text))
+    return _analyse_tokens(tokenize(text))
+
+
+def _analyse_tokens(tokens: list[str]) -> list[_Item]:
+    """:func:`_analyse` of already normalised tokens (the ``target`` decomposer rewrites them first)."""
+    items, ends, flags = _match(tokens)
     _resolve_nouns(items)
     _apply_scopes(items)
     _apply_markers(items)
@@ -748,7 +753,11 @@ def _analyse(text: str) -> list[_Item]:
 
 def lexicon_decompose(text: str) -> Decomposition:
     """Decompose one query with the embedded lexicon (see the module docstring for the rules)."""
-    items = _analyse(text)
+    return _decomposition(_analyse(text))
+
+
+def _decomposition(items: list[_Item], backend: str = "lexicon") -> Decomposition:
+    """The :class:`Decomposition` of analysed items, with the words outside the vocabulary reported."""
     # words outside the vocabulary, in order: materials said of the target (not of a location or an anchor) and
     # object nouns heading the target
     oov: list[str] = []
@@ -760,7 +769,7 @@ def lexicon_decompose(text: str) -> Decomposition:
                 nouns.append(it.text)
             elif it.text in D.OOV_MATERIAL_WORDS and it.scope not in ("loc", "anchor"):
                 oov.append(it.text)
-    return _assemble(items, oov, nouns)
+    return _assemble(items, oov, nouns, backend)
 
 
 def explain(text: str) -> list[tuple[str, str, str]]:
