@@ -1,4 +1,4 @@
-"""`frame decompose` command: query text -> attribute weights (lexicon, llm or oracle backend)."""
+"""`frame decompose` command: query text -> attribute weights (lexicon, target, llm or oracle backend)."""
 
 from __future__ import annotations
 
@@ -26,11 +26,15 @@ def register(app: typer.Typer) -> None:
     @app.command("decompose")
     def decompose(
         query: str | None = typer.Argument(None, help="The query text (a composition name for --backend oracle)."),
-        backend: str = typer.Option("lexicon", "--backend", "-b", help="lexicon | llm | oracle."),
+        backend: str | None = typer.Option(None, "--backend", "-b", help="lexicon (default) | target | llm | oracle; with --eval, "
+                                           "only this one (default: every available backend)."),
         json_out: bool = typer.Option(False, "--json", help="Print JSON (one object per query, one per line)."),
         file: Path | None = typer.Option(None, "--file", "-f", help="Read one query per line ('-' = stdin); blank lines are skipped."),
         eval_protocol: Path | None = typer.Option(None, "--eval-protocol", help="Report the exact-match rate on a protocol's query forms."),
-        verbose: bool = typer.Option(False, "--verbose", "-v", help="With --eval-protocol: list every failure."),
+        eval_file: Path | None = typer.Option(None, "--eval", help="Report exact match, target-category accuracy and latency "
+                                              "on a JSON Lines file of descriptions (tests/data/human_descriptions.jsonl)."),
+        split: str | None = typer.Option(None, "--split", help="With --eval: dev | heldout (default: all)."),
+        verbose: bool = typer.Option(False, "--verbose", "-v", help="With --eval-protocol or --eval: list every failure."),
         llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible base URL (else FRAME_LLM_BASE_URL)."),
         llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (else FRAME_LLM_MODEL, default gpt-4o-mini)."),
         llm_timeout: float = typer.Option(60.0, "--llm-timeout", help="Seconds per LLM request attempt."),
@@ -42,13 +46,29 @@ def register(app: typer.Typer) -> None:
         from frame_retrieval.queries import get_decomposer
         from frame_retrieval.queries.evaluate import evaluate_protocol, render_evaluation
 
-        given = [x for x in (query is not None, file is not None, eval_protocol is not None) if x]
+        given = [x for x in (query is not None, file is not None, eval_protocol is not None, eval_file is not None) if x]
         if len(given) != 1:
-            fail('Give exactly one of: a QUERY argument, --file F, or --eval-protocol DIR. Example: frame decompose "a wooden table" --json')
-        config: dict[str, Any] = {}
-        if backend == "llm":
-            config = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout,
-                      "cache_dir": False if no_llm_cache else llm_cache_dir}
+            fail('Give exactly one of: a QUERY argument, --file F, --eval-protocol DIR or --eval FILE. '
+                 'Example: frame decompose "a wooden table" --json')
+        if split is not None and eval_file is None:
+            fail("--split goes with --eval FILE (it picks the dev or heldout part of the evaluation file).")
+        llm_config: dict[str, Any] = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout,
+                                      "cache_dir": False if no_llm_cache else llm_cache_dir}
+        if eval_file is not None:
+            from frame_retrieval.queries.describe_eval import evaluate_file, render_file_evaluation
+
+            try:
+                report = evaluate_file(eval_file, backends=None if backend is None else [backend], split=split,
+                                       llm_config=llm_config)
+            except (ValueError, LLMError) as exc:
+                fail(str(exc))
+            if json_out:
+                print_json(report)
+            else:
+                typer.echo(render_file_evaluation(report, verbose=verbose))
+            return
+        backend = backend or "lexicon"
+        config: dict[str, Any] = llm_config if backend == "llm" else {}
         try:
             if eval_protocol is not None:
                 result = evaluate_protocol(eval_protocol, backend=backend, **config)

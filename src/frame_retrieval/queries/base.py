@@ -115,7 +115,7 @@ class Decomposer(Protocol):
         ...
 
 
-BACKENDS: tuple[str, ...] = ("lexicon", "llm", "oracle")
+BACKENDS: tuple[str, ...] = ("lexicon", "target", "llm", "oracle")
 
 
 def list_decomposers() -> tuple[str, ...]:
@@ -127,7 +127,8 @@ def get_decomposer(name: str, **config: Any) -> Decomposer:
     """Build a decomposer by name.
 
     Args:
-        name: ``"lexicon"`` (embedded default, offline), ``"llm"`` (OpenAI-compatible endpoint) or ``"oracle"``
+        name: ``"lexicon"`` (embedded default, offline), ``"target"`` (the lexicon with target-phrase rules for free
+            descriptions, offline), ``"llm"`` (OpenAI-compatible endpoint) or ``"oracle"``
             (a composition name -> weight 1.0 on its attributes).
         **config: passed to the backend's constructor (e.g. ``base_url``, ``model``, ``cache_dir`` for ``"llm"``).
 
@@ -138,6 +139,10 @@ def get_decomposer(name: str, **config: Any) -> Decomposer:
         from frame_retrieval.queries.lexicon import LexiconDecomposer
 
         return LexiconDecomposer(**config)
+    if name == "target":
+        from frame_retrieval.queries.target import TargetDecomposer
+
+        return TargetDecomposer(**config)
     if name == "llm":
         from frame_retrieval.queries.llm_backend import LLMDecomposer
 
