@@ -18,9 +18,12 @@ no new dependency):
 3. **The target noun phrase**: in each sentence the first object named (a category, or a noun outside the
    vocabulary) heads the target; a later category in the same sentence that is not coordinated with it ("and",
    "or") is an anchor and is dropped ("the table the lamp is on" -> ``cat_table``; "the couch that is closest to
-   the rug" -> ``cat_couch``).
+   the rug" -> ``cat_couch``). Two category nouns in a row are a compound whose last noun is the head ("bed side
+   table" -> ``cat_table``; "a mirror cabinet" -> ``cat_cabinet`` with ``mat_mirror``).
 4. **Words that attach to the phrase they modify**: "in a (big, ceramic) pot" makes a plant a potted plant; the
-   pot's material is the target's (a part), the pot's size is not ("it is in a big pot" adds no size);
+   pot's material is the target's (a part), the pot's size is not ("it is in a big pot" adds no size); likewise a
+   size said of a part after "with" is the part's ("a couch with a small table in front", "a table with long legs"
+   add no size; "with a generous width" still does);
    a lamp mounted on or hanging from the ceiling is a ceiling lamp, one on the wall a wall lamp; doors and drawers
    said of the target ("its doors", "with glass doors", "it has six drawers") make it articulatable, as do
    folding/swivel/reclining/extendable in its name; "full length" (a mirror) is tall; "long" of a curtain is tall.
@@ -81,6 +84,7 @@ _DETERMINERS: Final[frozenset[str]] = frozenset({"the", "a", "an", "my", "your",
 #: verbs that read as a part noun after an object noun ("lamp stand"); a preposition after them makes them verbs
 _VERB_NOT_PART: Final[frozenset[str]] = frozenset({"stand", "stands"})
 _LOC_FIRST_WORDS: Final[frozenset[str]] = frozenset(p.split()[0] for p in D.LOCATION_PREPS) - {"than"}
+_GRADABLE: Final[tuple[str, ...]] = ("size_", "roughness_", "metallic")
 _LITTLE_STOPS: Final[frozenset[str]] = frozenset({"bit", "more", "less", "too", "of", "to", "and", "or", "while"})
 _PART_ARTICULATION: Final[frozenset[str]] = frozenset({"doors", "drawers"})
 _NAME_ARTICULATION: Final[frozenset[str]] = frozenset({"folding", "swivel", "reclining", "extendable", "adjustable"})
@@ -93,6 +97,11 @@ _PARTICIPLES: Final[frozenset[str]] = frozenset({
 _NOUN_BEFORE_PARTICIPLE: Final[frozenset[str]] = frozenset(
     k[0] for k, e in L._TABLE.items() if len(k) == 1 and e.kind == "attr" and e.noun_pos
 )
+_DIMENSIONS: Final[frozenset[str]] = frozenset({
+    "width", "height", "size", "profile", "extent", "proportions", "footprint", "scale", "build", "length", "depth",
+    "stature", "dimensions", "form", "shape", "silhouette", "presence", "look", "finish",
+})
+_MOUNT_PREPS: Final[frozenset[str]] = frozenset({"on", "from", "to", "onto"})
 _LONG: Final[frozenset[str]] = frozenset({"long", "longer", "longest", "lengthy"})
 _COORD_SKIP: Final[frozenset[str]] = frozenset({"comma", "coord", "filler"})
 
@@ -236,8 +245,14 @@ def rewrite(tokens: list[str]) -> list[str]:
 
 
 def _little_noun_phrase(toks: list[str], j: int) -> bool:
-    """True when a category noun ends the phrase that starts at ``j`` within three words (after "a little")."""
+    """True when a category noun ends the phrase that starts at ``j`` within three words (after "a little") and the
+    next word is not a gradable property: "a little leather stool" is small, "a little glossy cabinet" is a bit
+    glossy (the lexicon's hedge)."""
     heads = _category_heads()
+    if j < len(toks):
+        e = L._TABLE.get((toks[j],))
+        if e is not None and e.kind == "attr" and e.attrs and e.attrs[0].startswith(_GRADABLE):
+            return False
     for k in range(j, min(j + 4, len(toks))):
         t = toks[k]
         if t in heads:
@@ -273,6 +288,13 @@ def _coordinated(items: list[L._Item], a: int, b: int) -> bool:
     ) and len(between) <= 6
 
 
+def _compound(items: list[L._Item], a: int, b: int) -> bool:
+    """True when the category at ``b`` directly follows the mention at ``a`` (at most one plain word between:
+    "bed side table"), so that ``a`` modifies it."""
+    between = items[a + 1 : b]
+    return items[a].is_attr and items[b].is_attr and len(between) <= 1 and all(x.kind == "word" for x in between)
+
+
 def _drop_anchors(items: list[L._Item]) -> None:
     """Step 3: in each sentence, a category after the first object named, not coordinated with it, is an anchor."""
     for r in _sentence_ranges(items):
@@ -283,8 +305,29 @@ def _drop_anchors(items: list[L._Item]) -> None:
                 continue
             if last is None or _coordinated(items, last, j):
                 last = j
+            elif _compound(items, last, j):
+                prev = items[last]  # "bed side table", "sofa chair": the last noun is the head
+                if prev.attrs == ("cat_mirror",):
+                    prev.attrs = ("mat_mirror",)  # "a mirror cabinet": a mirrored part
+                else:
+                    prev.dropped, prev.scope = True, "anchor"
+                last = j
             elif it.is_attr:
                 it.dropped, it.scope = True, "anchor"
+
+
+def _modifies_a_part(items: list[L._Item], i: int, cats: set[str]) -> bool:
+    """True when the property at ``i`` modifies a noun after it (a plain word or a part's category, within two
+    items) that is not a dimension ("with a small table", "with long legs"; not "with a generous width") nor the
+    target itself ("a plant pot with a small fern in it": the fern is the potted plant)."""
+    for x in items[i + 1 : i + 3]:
+        if x.kind == "word":
+            return x.text not in _DIMENSIONS
+        if x.kind == "attr" and x.dropped and x.is_category:
+            return not any(L._related(x.attrs[0], c) for c in cats)
+        if not (x.is_property or x.kind in ("filler", "coord", "comma")):
+            return False
+    return False
 
 
 def _about_target(it: L._Item) -> bool:
@@ -295,8 +338,11 @@ def _refine(items: list[L._Item]) -> None:
     """Step 4: words that attach to the phrase they modify (pots, mounting, doors and drawers, names, length)."""
     live = [it for it in items if it.is_attr]
     cats = {it.attrs[0] for it in live if it.is_category}
-    texts = [it.text for it in items]
+    texts = [it.text.split()[-1] for it in items]  # last words: "hanging from" ends in "from"
     n = len(items)
+    for i, it in enumerate(items):
+        if it.is_attr and it.scope == "with" and it.attrs[0].startswith("size_") and _modifies_a_part(items, i, cats):
+            it.dropped = True  # "a couch with a small table in front": the size is the part's, not the target's
     for i, it in enumerate(items):
         if it.is_attr and it.is_category:
             words = set(it.text.split())
@@ -333,8 +379,8 @@ def _refine(items: list[L._Item]) -> None:
         for j, it in enumerate(items):
             if not _about_target(it):
                 continue
-            if it.text == "ceiling":
-                fine = "cat_ceiling_lamp"
+            if it.text == "ceiling" and (texts[j - 1] in _MOUNT_PREPS or (j >= 2 and texts[j - 2] in _MOUNT_PREPS)):
+                fine = "cat_ceiling_lamp"  # "on the ceiling", "hanging from the ceiling", not "a high ceiling"
                 break
             if it.text == "wall" and ((j >= 2 and texts[j - 2] in ("on", "to")) or (j + 1 < n and texts[j + 1] == "mounted")):
                 fine = "cat_wall_lamp"
