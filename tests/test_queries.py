@@ -205,7 +205,7 @@ def test_decomposition_validation_and_json() -> None:
 
 
 def test_registry() -> None:
-    assert list_decomposers() == ("lexicon", "llm", "oracle")
+    assert list_decomposers() == ("lexicon", "target", "llm", "oracle")
     lex = get_decomposer("lexicon")
     assert isinstance(lex, Decomposer) and lex.name == "lexicon"
     assert [d.weights for d in lex.decompose_many(["a chair", "a bed"])] == [{"cat_chair": 1.0}, {"cat_bed": 1.0}]

@@ -17,7 +17,7 @@ def query(
     scene: str = typer.Option(..., "--scene", help="Scene id."),
     top: int = typer.Option(5, "--top", help="How many objects to print."),
     as_json: bool = typer.Option(False, "--json", help="Print the answer as one JSON object."),
-    backend: str = typer.Option("lexicon", "--backend", help="Decomposer: lexicon | llm | oracle."),
+    backend: str = typer.Option("lexicon", "--backend", help="Decomposer: lexicon | target | llm | oracle."),
     lazy: bool = typer.Option(False, "--lazy", help="Evaluate only the probes the query needs (no score cache)."),
     llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="With --backend llm: OpenAI-compatible base URL (else FRAME_LLM_BASE_URL)."),
     llm_model: str | None = typer.Option(None, "--llm-model", help="With --backend llm: model name (else FRAME_LLM_MODEL, default gpt-4o-mini)."),

@@ -24,7 +24,7 @@ def serve(
         DEFAULT_HOST, "--host", help="Address to bind. Default: this machine only; 0.0.0.0 exposes it to the network."
     ),
     port: int = typer.Option(DEFAULT_PORT, "--port", help="TCP port."),
-    backend: str = typer.Option("lexicon", "--backend", help="Default decomposer: lexicon | llm | oracle."),
+    backend: str = typer.Option("lexicon", "--backend", help="Default decomposer: lexicon | target | llm | oracle."),
     write_caches: bool = typer.Option(
         False, "--write-caches", help="Save score caches computed at startup back into the memory (default: RAM only)."
     ),

@@ -58,7 +58,7 @@ def create_app(
     Args:
         memory_dir: a memory root; every scene is loaded and its eager score cache ensured in RAM.
         probes_dir: a probe directory.
-        decomposer: default backend for requests that name none: ``"lexicon"`` | ``"llm"`` | ``"oracle"``.
+        decomposer: default backend for requests that name none: ``"lexicon"`` | ``"target"`` | ``"llm"`` | ``"oracle"``.
         llm_config: keyword arguments for the llm backend (``base_url``, ``model``, ``timeout_s``, ``cache_dir``).
         write_caches: also save the scenes whose cache had to be computed back to the memory (default: RAM only).
         limits: request body size and JSON depth limits (default :meth:`InputLimits.from_env`, i.e. the

@@ -40,7 +40,7 @@ from frame_retrieval.service.core import FrameService, RequestFieldError, Servic
 
 logger = logging.getLogger(__name__)
 
-Backend = Literal["lexicon", "llm", "oracle"]
+Backend = Literal["lexicon", "target", "llm", "oracle"]
 
 
 # ---------------------------------------------------------------------------------------------------- requests

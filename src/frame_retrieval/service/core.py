@@ -85,7 +85,7 @@ class FrameService:
         memory_dir: a memory: a folder (``memory.json`` + ``scenes/``), an SQLite file or a ``postgresql://`` URL, see
             :func:`frame_retrieval.memory.db.open_store`.
         probes_dir: a probe directory written by ``frame probes train`` (:meth:`frame_retrieval.probes.ProbeSet.load`).
-        decomposer: the default decomposer backend (``"lexicon"``, ``"llm"`` or ``"oracle"``); a request may name another.
+        decomposer: the default decomposer backend (``"lexicon"``, ``"target"``, ``"llm"`` or ``"oracle"``); a request may name another.
         llm_config: keyword arguments for the ``llm`` backend (``base_url``, ``model``, ``timeout_s``, ``cache_dir``,
             ...); by default it reads ``FRAME_LLM_BASE_URL`` / ``FRAME_LLM_MODEL`` / ``FRAME_LLM_API_KEY``.
         write_caches: save scenes whose score cache was missing or outdated back to the memory (off by default: the
