@@ -312,3 +312,17 @@ def test_llm_backend_joins_when_an_endpoint_is_configured(tmp_path: Path, llm_en
     by = {r["backend"]: r for r in report["results"]}
     assert set(by) == {"lexicon", "target", "llm"} and report["skipped"] == {}
     assert by["llm"]["n_exact"] == 1 and by["llm"]["n_category"] == 1  # it always answers "chair"
+
+
+def test_not_worse_than_the_lexicon_on_the_protocol_query_forms() -> None:
+    """Every template query form the lexicon reads exactly, the target backend reads exactly too; every direct form
+    is exact (the protocol's own figures are reported in docs/queries.md, not asserted)."""
+    from frame_retrieval.protocol import generate_all_query_forms
+    from frame_retrieval.queries.evaluate import evaluate_decomposer
+
+    q = {k: [f.to_json() for f in v] for k, v in generate_all_query_forms().items()}
+    lex = evaluate_decomposer(q, get_decomposer("lexicon"))
+    tgt = evaluate_decomposer(q, get_decomposer("target"))
+    lex_failed = {f["query_id"] for f in lex["failures"]}
+    assert {f["query_id"] for f in tgt["failures"]} <= lex_failed
+    assert not [f for f in tgt["failures"] if f["kind"] == "direct"]

@@ -397,6 +397,16 @@ def _refine(items: list[L._Item]) -> None:
                 x.attrs = ("size_tall",)  # a long curtain hangs tall
 
 
+def warm() -> None:
+    """Build the spelling-correction tables (done lazily by the first query otherwise)."""
+    from frame_retrieval.queries.target_words import PROTECTED
+
+    _deletion_index()
+    _known_words()
+    _category_heads()
+    del PROTECTED  # imported: the generated module is loaded
+
+
 def target_decompose(text: str) -> Decomposition:
     """Decompose one free description (see the module docstring)."""
     items = L._analyse_tokens(rewrite(L.tokenize(text)))
@@ -409,6 +419,9 @@ class TargetDecomposer:
     """The lexicon plus the target-phrase rules for free descriptions (deterministic, offline, numpy-free)."""
 
     name = "target"
+
+    def __init__(self) -> None:
+        warm()  # build the correction index now (about 10 ms), not in the first query
 
     def decompose(self, text: str) -> Decomposition:
         """Decompose one query or description."""
