@@ -259,10 +259,10 @@ def evaluate_file(
         config = dict(llm_config or {}) if name == "llm" else {}
         try:
             decomposer = get_decomposer(name, **config)
-        except LLMConfigError as exc:
+        except LLMConfigError:
             if explicit:
                 raise
-            skipped[name] = f"no endpoint configured ({str(exc).split('.')[0]})"
+            skipped[name] = "no endpoint configured (set FRAME_LLM_BASE_URL or pass --llm-base-url)"
             continue
         results.append(evaluate_descriptions(items, decomposer))
     return {"file": str(path), "split": split or "all", "n": len(items), "results": results, "skipped": skipped}
