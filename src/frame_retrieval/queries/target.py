@@ -421,7 +421,7 @@ class TargetDecomposer:
     name = "target"
 
     def __init__(self) -> None:
-        warm()  # build the correction index now (about 10 ms), not in the first query
+        warm()  # build the correction tables now (about 20 ms), not in the first query
 
     def decompose(self, text: str) -> Decomposition:
         """Decompose one query or description."""
