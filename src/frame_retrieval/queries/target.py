@@ -52,7 +52,6 @@ REWRITES: Final[dict[tuple[str, ...], tuple[str, ...]]] = {
     ("nightstands",): ("chests", "of", "drawers"),
     ("night", "stand"): ("chest", "of", "drawers"),
     ("night", "stands"): ("chests", "of", "drawers"),
-    ("bedside", "cabinet"): ("chest", "of", "drawers"),
     ("mattress",): ("bed",),
     ("mattresses",): ("beds",),
     ("tv", "stand"): ("support", "furniture"),
