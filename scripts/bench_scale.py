@@ -6,11 +6,13 @@
 
 Per size it prints, measured in this process (median of ``--repeat`` runs after one warm-up):
 
-- **in-process top-5**: ``answer_from_scores(S, ..., top_k=5)`` (the FRAME rule, float64, and :func:`rank`'s
-  partial selection) on an ``[n, 47]`` float32 score matrix held row-major (as a store loads it) and column-major
-  (a copy made once, as an in-process reader can keep it); beside it the **floor**: one pass over the columns the
-  query reads (a sum of each) in that same layout; the column-major time split into scoring (``score_objects``)
-  and ranking (``rank(scores, 5)``); and the old path (score, then a full ``lexsort``).
+- **in-process top-5**: ``answer_from_scores(S, ..., top_k=5)`` on an ``[n, 47]`` float32 score matrix held
+  row-major (as a store loads it) and column-major (a copy made once, as an in-process reader can keep it): from
+  50,000 objects on, a float32 bound computed block by block and the exact float64 FRAME score for the few rows
+  near the 5th (``retrieval._blocked_top_k``); beside it the **floor**: one pass over the columns the query reads (a
+  sum of each) in that same layout; the same answer without the blocked pass (every object scored in float64, then
+  :func:`rank`'s partial selection); and the old path (score, then a full ``lexsort``). The answers are checked
+  equal (rows and float64 scores) before timing.
 - **cross-scene search** over a memory of ``n / --per-scene`` scenes on SQLite and PostgreSQL: the stored score
   caches read in one snapshot (``DbStore.read_scores``) and ranked in-process (``frame_retrieval.search``), and the
   part of it that is reading; on PostgreSQL also the same top-5 ranked **in SQL** over a table with one ``real``
@@ -109,7 +111,9 @@ def in_process(n: int, repeat: int, probes: ProbeSet) -> dict[str, float]:
     a_c = answer_from_scores(S, cols, ids, dec, top_k=5)
     a_f = answer_from_scores(F, cols, ids, dec, top_k=5)
     assert a_c == a_f, "the two layouts must give the same answer"
-    assert [r.row for r in a_c.ranked] == list(np.lexsort((np.arange(n), -score_objects(S, cols, dec)))[:5])
+    full = score_objects(S, cols, dec)
+    assert [r.row for r in a_c.ranked] == list(np.lexsort((np.arange(n), -full))[:5])
+    assert [r.score for r in a_c.ranked] == [float(full[r.row]) for r in a_c.ranked]  # exact, not the bound
     return {
         "columns": float(len(used)),
         "top5_row_major": _median_ms(lambda: answer_from_scores(S, cols, ids, dec, top_k=5), repeat),
@@ -118,6 +122,7 @@ def in_process(n: int, repeat: int, probes: ProbeSet) -> dict[str, float]:
         "floor_col_major": _median_ms(lambda: [F[:, j].sum() for j in used], repeat),
         "score_only": _median_ms(lambda: score_objects(F, cols, dec), repeat),
         "rank5_only": _median_ms(lambda: rank(scores, 5), repeat),
+        "unblocked": _median_ms(lambda: rank(score_objects(F, cols, dec), 5), repeat),
         "old_full_sort": _median_ms(lambda: np.lexsort((np.arange(n), -score_objects(S, cols, dec))),
                                     max(1, repeat // 3)),
     }
@@ -191,15 +196,14 @@ def main() -> None:
         print(f"PostgreSQL parts skipped: {why}")
     print(f"query: {QUERY!r}; numpy {np.__version__}; times in ms, median of {args.repeat}")
     print("| objects | top-5 row-major | floor row-major | top-5 col-major | floor col-major | ratio col-major "
-          "| of which score | of which rank | old full sort | search SQLite (read) | search PG (read) | PG in-SQL top-5 "
+          "| score all + rank | old full sort | search SQLite (read) | search PG (read) | PG in-SQL top-5 "
           "| ingest SQLite obj/s | ingest PG obj/s |")
-    print("|" + "---|" * 14)
+    print("|" + "---|" * 13)
     for n in sizes:
         ip = in_process(n, args.repeat, probes)
         row = [f"{n:,}", f"{ip['top5_row_major']:.2f}", f"{ip['floor_row_major']:.2f}",
                f"{ip['top5_col_major']:.2f}", f"{ip['floor_col_major']:.2f}",
-               f"{ip['top5_col_major'] / ip['floor_col_major']:.1f}x", f"{ip['score_only']:.2f}",
-               f"{ip['rank5_only']:.2f}",
+               f"{ip['top5_col_major'] / ip['floor_col_major']:.1f}x", f"{ip['unblocked']:.2f}",
                f"{ip['old_full_sort']:.1f}"]
         sq = pgr = None
         sql_ms = None

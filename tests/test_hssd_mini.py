@@ -223,7 +223,7 @@ def test_cli_import_refuses_non_empty_out_unless_force(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     assert "Imported 10 houses" in r.output and "Captions:" in r.output and "fewer than 30 positives" in r.output
     r = runner.invoke(app, args)
-    assert r.exit_code != 0 and "already holds a memory" in r.output and "--force" in r.output
+    assert r.exit_code != 0 and "already holds a memory" in r.output and "--force" in r.output and "--append" not in r.output
     r = runner.invoke(app, [*args, "--force", "--json"])
     assert r.exit_code == 0, r.output
     doc = json.loads(r.output.strip().splitlines()[-1])

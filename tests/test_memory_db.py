@@ -294,19 +294,38 @@ def test_scene_reader_reloads_only_changed_scenes(location: str) -> None:
 def test_schema_migrations(location: str, monkeypatch: pytest.MonkeyPatch) -> None:
     with create_store(location) as store:
         store.save(make_scene("a", 1))
-        assert store.schema_version() == memdb.SCHEMA_VERSION == 1
-    # a build with a second migration applies it on open, records it, and keeps the data
-    v2 = (2, "test: an extra table", ["CREATE TABLE extra_test (k TEXT PRIMARY KEY)"])
-    monkeypatch.setattr(memdb, "MIGRATIONS", [*memdb.MIGRATIONS, v2])
-    monkeypatch.setattr(memdb, "SCHEMA_VERSION", 2)
+        assert store.schema_version() == memdb.SCHEMA_VERSION == 2
+    # a build with a further migration applies it on open, records it, and keeps the data
+    v3 = (3, "test: an extra table", ["CREATE TABLE extra_test (k TEXT PRIMARY KEY)"])
+    monkeypatch.setattr(memdb, "MIGRATIONS", [*memdb.MIGRATIONS, v3])
+    monkeypatch.setattr(memdb, "SCHEMA_VERSION", 3)
     with open_store(location) as store:
         assert isinstance(store, DbStore)
-        assert store.schema_version() == 2
+        assert store.schema_version() == 3
         assert_same_scene(store.load("a"), make_scene("a", 1))
     monkeypatch.undo()
-    # this build (schema 1) refuses the newer memory with the fix
+    # this build (schema 2) refuses the newer memory with the fix
     with pytest.raises(MemoryFormatError, match="upgrade frame-retrieval"):
         open_store(location)
+
+
+def test_a_schema_1_memory_is_upgraded_with_its_scores(location: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A memory written by a schema-1 build opens in this one: migration 2 runs once (on PostgreSQL it converts every
+    score row to real[] for ranking in SQL) and every scene, cache included, is as it was."""
+    monkeypatch.setattr(memdb, "MIGRATIONS", memdb.MIGRATIONS[:1])
+    monkeypatch.setattr(memdb, "SCHEMA_VERSION", 1)
+    with create_store(location) as store:
+        store.save_many([make_scene("a", 1), make_scene("b", 2, n=5)])
+        assert store.schema_version() == 1
+    monkeypatch.undo()
+    with open_store(location) as store:
+        assert isinstance(store, DbStore) and store.schema_version() == 2 and store.check() == []
+        assert_same_scene(store.load("a"), make_scene("a", 1))
+        assert_same_scene(store.load("b"), make_scene("b", 2, n=5))
+        if store.engine == "postgresql":  # the converted rows rank in SQL like fresh ones
+            hits = store.rank_sql("cache.p", ["a", "b"], [0, 2], [1.0, 0.5], [False, True], 3)
+            assert [(sid, row) for sid, row, *_ in hits] == [("b", 0), ("b", 1), ("b", 2)]
+            assert hits[0][3] == (2.0 * 1.0 + (1.0 - 2.0) * 0.5) / 1.5 and hits[0][4] == [2.0, 2.0]
 
 
 def test_locations_choose_the_engine(tmp_path: Path) -> None:
@@ -679,7 +698,7 @@ def test_cli_import_info_check_vacuum_export(location: str, tmp_path: Path) -> N
     assert (doc["n_scenes"], doc["n_objects"]) == (3, 2 + 3 + 4)
     assert doc["scenes"] == [{"scene_id": "a", "n_objects": 2}, {"scene_id": "b", "n_objects": 3},
                              {"scene_id": "c", "n_objects": 4}]
-    assert doc["schema_version"] == 1 and doc["meta"] == {"source": "test"}
+    assert doc["schema_version"] == 2 and doc["meta"] == {"source": "test"}
     r = runner.invoke(app, ["memory", "info", location])
     assert r.exit_code == 0 and "3 scene(s), 9 objects" in r.output
     r = runner.invoke(app, ["memory", "check", location])

@@ -8,9 +8,10 @@ top-k answers give the same list (``tests/test_search.py``).
 Where the scores come from: on a database memory (SQLite or PostgreSQL) the stored score caches alone are read, in
 one snapshot (:meth:`frame_retrieval.memory.db.DbStore.read_scores`: no objects, no embeddings); a scene whose cache
 is missing or outdated for the probes is loaded and scored in RAM (not written back; ``frame probes cache``
-ingests). On a memory folder every scene is loaded (the file format has no cheaper read). The ranking runs
-in-process on both engines: the caches are stored as one float32 vector per object, which SQL cannot rank without
-decoding, and reading the rows is what costs (``scripts/bench_scale.py`` measures both; docs/benchmarks.md).
+ingests). On a memory folder every scene is loaded (the file format has no cheaper read). SQLite and folders rank
+in-process; on PostgreSQL a top-k search is **ranked inside the server** (:func:`search_in_sql`: the score rows are
+also stored as ``real[]``, and the weighted sum is computed in float8 with the same operations as the in-process
+rule, so the same scores and order), and only the k best rows travel (``scripts/bench_scale.py`` measures both).
 """
 
 from __future__ import annotations
@@ -154,6 +155,54 @@ def memory_scores(
     return parts, computed
 
 
+def search_in_sql(
+    store: Any, probes: Any, decomposition: DecompositionLike, top_k: int, scene_ids: Sequence[str] | None = None
+) -> SearchAnswer:
+    """:func:`search_scores` over a PostgreSQL memory, ranked inside the server: the top k of every scene whose
+    stored cache is valid for ``probes`` come from one SQL query (:meth:`DbStore.rank_sql`, the same float8
+    operations as the in-process rule, so the same scores and order); a scene whose cache is missing or outdated is
+    loaded and scored in RAM (reported in ``computed``); the two lists are merged by score, scene order, row."""
+    from frame_retrieval.probes.cache import cache_info_matches, cache_name, ensure_cache
+    from frame_retrieval.retrieval import _exact_scores, _terms
+
+    if top_k < 1:
+        raise ValueError(f"top_k must be a positive integer or None; got {top_k!r}.")
+    columns = list(probes.attributes)
+    name = cache_name(probes)
+    states = store.cache_states(name, scene_ids)
+    n_objects = sum(n for _, n, *_ in states)
+    weights, exclusions, dropped = usable_terms(columns, decomposition)
+    notes = [f"no probe for {', '.join(dropped)} (dropped)"] if dropped else []
+    if not weights and not exclusions:
+        asked = any(float(w) > 0 for w in decomposition.weights.values()) or any(
+            float(w) > 0 for w in decomposition.exclusions.values()
+        )
+        notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
+        return SearchAnswer(hits=[], dropped=dropped, note="; ".join(notes), n_scenes=len(states), n_objects=n_objects)
+    idx, coefs, ones = _terms(columns, weights, exclusions)
+    term_attrs = [*weights, *exclusions]
+    valid = [sid for sid, _, info, n_cols, rows_ok in states
+             if rows_ok and n_cols == probes.n_attributes and cache_info_matches(info, probes)]
+    pos = {sid: i for i, (sid, *_) in enumerate(states)}
+    found: list[tuple[float, int, int, SearchHit]] = []
+    for sid, row, oid, score, vals in store.rank_sql(name, valid, idx, coefs, ones, top_k):
+        found.append((-score, pos[sid], row, SearchHit(sid, oid, row, score, dict(zip(term_attrs, vals, strict=True)))))
+    valid_set = set(valid)
+    computed = [sid for sid, *_ in states if sid not in valid_set]
+    for sid in computed:
+        scene = store.load(sid)
+        S = ensure_cache(scene, probes)
+        scores = _exact_scores(S, idx, coefs, ones)
+        for row in rank(scores, top_k):
+            r = int(row)
+            found.append((-float(scores[r]), pos[sid], r, SearchHit(
+                sid, scene.object_ids[r], r, float(scores[r]),
+                {a: float(S[r, j]) for a, j in zip(term_attrs, idx, strict=True)})))
+    found.sort(key=lambda t: t[:3])
+    return SearchAnswer(hits=[h for *_, h in found[:top_k]], weights=weights, exclusions=exclusions, dropped=dropped,
+                        note="; ".join(notes), n_scenes=len(states), n_objects=n_objects, computed=computed)
+
+
 def search_memory(
     memory: Any,
     probes_dir: Any,
@@ -184,10 +233,13 @@ def search_memory(
                              "--scenes out to search every scene.")
     decomposition = decomposer.decompose(text)
     with open_reader(memory) as store:
-        parts, computed = memory_scores(store, probes, scene_ids)
-    answer = search_scores(parts, probes.attributes, decomposition, top_k=top_k)
+        if top_k is not None and getattr(store, "engine", None) == "postgresql":
+            answer = search_in_sql(store, probes, decomposition, top_k, scene_ids)
+        else:
+            parts, computed = memory_scores(store, probes, scene_ids)
+            answer = replace(search_scores(parts, probes.attributes, decomposition, top_k=top_k), computed=computed)
     # the decomposer's note (e.g. the object asked for is not in the vocabulary), as a one-scene answer carries it
-    answer = replace(answer, computed=computed, note=carried_note(answer.note, bool(answer.hits), decomposition))
+    answer = replace(answer, note=carried_note(answer.note, bool(answer.hits), decomposition))
     to_json = getattr(decomposition, "to_json", None)
     dec = (
         to_json()
@@ -197,4 +249,4 @@ def search_memory(
     return answer, dec
 
 
-__all__ = ["SearchAnswer", "SearchHit", "memory_scores", "search_memory", "search_scores"]
+__all__ = ["SearchAnswer", "SearchHit", "memory_scores", "search_in_sql", "search_memory", "search_scores"]

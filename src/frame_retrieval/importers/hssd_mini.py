@@ -295,7 +295,7 @@ def import_hssd_mini(
     scenes_dir, captions_file = Path(scenes_dir), Path(captions_file)
     if not scenes_dir.is_dir():
         raise FileNotFoundError(f"Scenes folder {scenes_dir} does not exist; pass the hssd-mini 'scenes' folder.")
-    check_write_target(out, force=force)
+    check_write_target(out, force=force, can_append=False)  # hssd-mini has no --append
     captions = load_captions(captions_file)
     files = sorted(scenes_dir.glob("*.json"))
     if scene_ids is not None:

@@ -65,7 +65,7 @@ from frame_retrieval.memory.store import (
 logger = logging.getLogger(__name__)
 
 #: The schema version this build writes and reads (``schema_version`` table; see :data:`MIGRATIONS`).
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 #: The file name of the SQLite memory inside a folder (``create_store(folder)`` / ``open_store(folder)``).
 DB_NAME = "memory.db"
 SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
@@ -145,10 +145,33 @@ _SCHEMA_V1 = [
     )""",
 ]
 
-#: Schema migrations, in order: (version, description, statements). Opening a memory applies the missing ones in one
+
+
+def _v2_score_vectors(store: DbStore, cur: Any) -> None:
+    """Schema 2: on PostgreSQL every score row also as a ``real[]`` (``score_rows.vec``), so that a cross-scene
+    search ranks inside the server (:meth:`DbStore.rank_sql`); existing rows are converted. SQLite: nothing."""
+    if store.engine != "postgresql":
+        return
+    cur.execute("ALTER TABLE score_rows ADD COLUMN vec real[]")
+    rows = cur.execute("SELECT scene_id, name, object_id, scores FROM score_rows").fetchall()
+    if rows:
+        cur.executemany(
+            "UPDATE score_rows SET vec = %s::real[] WHERE scene_id = %s AND name = %s AND object_id = %s",
+            [(np.frombuffer(bytes(b), dtype="<f4").tolist(), sid, name, oid) for sid, name, oid, b in rows],
+        )
+    cur.execute("ALTER TABLE score_rows ALTER COLUMN vec SET NOT NULL")
+
+
+#: A migration step: an SQL statement (``{blob}``/``{real}`` filled in per engine) or a function of the store and
+#: the open cursor (for steps that differ by engine or convert data).
+MigrationStep = str | Callable[["DbStore", Any], None]
+
+#: Schema migrations, in order: (version, description, steps). Opening a memory applies the missing ones in one
 #: transaction and records each in ``schema_version``; a memory newer than this build is refused.
-MIGRATIONS: list[tuple[int, str, list[str]]] = [
-    (1, "scenes, objects, rooms, edges, arrays (float32 blobs), score caches (one float32 row per object)", _SCHEMA_V1),
+MIGRATIONS: list[tuple[int, str, list[MigrationStep]]] = [
+    (1, "scenes, objects, rooms, edges, arrays (float32 blobs), score caches (one float32 row per object)",
+     list(_SCHEMA_V1)),
+    (2, "PostgreSQL: score rows also as real[] (score_rows.vec) for ranking in SQL", [_v2_score_vectors]),
 ]
 
 
@@ -483,12 +506,17 @@ class DbStore:
                 if version <= current:
                     continue
                 for stmt in statements:
-                    cur.execute(stmt.format(blob=eng.blob, real=eng.real))
+                    if callable(stmt):
+                        stmt(self, cur)
+                    else:
+                        cur.execute(stmt.format(blob=eng.blob, real=eng.real))
                 cur.execute(
                     eng.sql("INSERT INTO schema_version (version, description, applied_at) VALUES (?, ?, ?)"),
                     (version, description, time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())),
                 )
                 logger.info("%s: applied schema migration %d (%s)", self.location, version, description)
+            # schema 2 keeps PostgreSQL score rows also as real[] (what this connection writes from now on)
+            self._pg_vectors = isinstance(eng, _Postgres) and max([current, *(v for v, _, _ in MIGRATIONS)]) >= 2
             if create:
                 cur.execute(
                     eng.sql("INSERT INTO memory (id, format, meta, version) VALUES (1, ?, ?, 0)"),
@@ -902,11 +930,23 @@ class DbStore:
         if name.startswith(CACHE_PREFIX):
             self._q(cur, "INSERT INTO arrays (scene_id, name, dtype, n_rows, n_cols, layout, data) "
                          "VALUES (?, ?, 'float32', ?, ?, 'rows', NULL)", (sid, name, a.shape[0], a.shape[1]))
-            self._insert_rows(cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
-                              [(sid, name, oid, a[i].tobytes()) for i, oid in enumerate(ids)])
+            self._insert_score_rows(cur, sid, name, ids, a)
         else:
             self._q(cur, "INSERT INTO arrays (scene_id, name, dtype, n_rows, n_cols, layout, data) "
                          "VALUES (?, ?, 'float32', ?, ?, 'blob', ?)", (sid, name, a.shape[0], a.shape[1], a.tobytes()))
+
+    def _insert_score_rows(self, cur: Any, sid: str, name: str, ids: Sequence[str], block: np.ndarray) -> None:
+        """Insert one score row per object (``block`` ``[len(ids), n_cols]``): the float32 vector, and on
+        PostgreSQL the same values as ``real[]`` (schema 2) for ranking in SQL."""
+        a = np.ascontiguousarray(block, dtype="<f4")
+        if getattr(self, "_pg_vectors", False):
+            self._insert_rows(
+                cur, "INSERT INTO score_rows (scene_id, name, object_id, scores, vec) VALUES (?, ?, ?, ?, ?::real[])",
+                [(sid, name, oid, a[i].tobytes(), a[i].tolist()) for i, oid in enumerate(ids)],
+            )
+        else:
+            self._insert_rows(cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
+                              [(sid, name, oid, a[i].tobytes()) for i, oid in enumerate(ids)])
 
     def _delete_scene(self, cur: Any, sid: str) -> None:
         for table in ("score_rows", "arrays", "edges", "rooms", "objects", "scenes"):
@@ -971,44 +1011,67 @@ class DbStore:
             KeyError: no such scene or object. ValueError / MemoryFormatError: a wrong name or shape, non-finite
             scores, or a new cache that does not cover every object. Nothing is changed then.
         """
+        self.update_caches([(scene_id, name, info, scores, object_ids)])
+
+    def update_caches(
+        self,
+        items: Iterable[tuple[str, str, Mapping[str, Any], np.ndarray, Sequence[str] | None]],
+    ) -> int:
+        """:meth:`update_cache` for several ``(scene_id, name, info, scores, object_ids)`` in **one** transaction
+        (``frame probes cache``: every scene's cache is stored, or on any error none). Returns how many."""
+        n = 0
+        with self._write() as cur:
+            version = self._bump(cur)
+            for scene_id, name, info, scores, object_ids in items:
+                self._update_cache_in(cur, version, scene_id, name, info, scores, object_ids)
+                n += 1
+        return n
+
+    def _update_cache_in(
+        self,
+        cur: Any,
+        version: int,
+        scene_id: str,
+        name: str,
+        info: Mapping[str, Any],
+        scores: np.ndarray,
+        object_ids: Sequence[str] | None,
+    ) -> None:
         if not isinstance(name, str) or not name.startswith(CACHE_PREFIX):
             raise ValueError(f"A score cache name starts with {CACHE_PREFIX!r} (got {name!r}); use 'cache.<probe hash>'.")
         block = np.ascontiguousarray(np.asarray(scores), dtype="<f4")
-        with self._write() as cur:
-            version = self._bump(cur)
-            scene = self._load_for_update(cur, scene_id)
-            ids = list(object_ids) if object_ids is not None else scene.object_ids
-            if block.ndim != 2 or block.shape[0] != len(ids):
-                raise ValueError(f"Scores for cache {name!r} have shape {block.shape}; expected [{len(ids)}, n_cols].")
-            rows = [scene.index_of(oid) for oid in ids]
-            old = scene.arrays.get(name)
-            if old is None:
-                if len(set(rows)) != scene.n_objects:
-                    raise ValueError(
-                        f"Cache {name!r} is new in scene {scene_id!r}: give scores for all {scene.n_objects} objects "
-                        f"(got {len(set(rows))})."
-                    )
-                full = np.zeros((scene.n_objects, block.shape[1]), dtype=np.float32)
-            elif old.shape[1] != block.shape[1]:
+        scene = self._load_for_update(cur, scene_id)
+        ids = list(object_ids) if object_ids is not None else scene.object_ids
+        if block.ndim != 2 or block.shape[0] != len(ids):
+            raise ValueError(f"Scores for cache {name!r} have shape {block.shape}; expected [{len(ids)}, n_cols].")
+        rows = [scene.index_of(oid) for oid in ids]
+        old = scene.arrays.get(name)
+        if old is None:
+            if len(set(rows)) != scene.n_objects:
                 raise ValueError(
-                    f"Cache {name!r} has {old.shape[1]} columns; the scores have {block.shape[1]}. A cache with other "
-                    "columns is a new cache: remove this one first (DbStore.remove_cache) or give all objects' rows."
+                    f"Cache {name!r} is new in scene {scene_id!r}: give scores for all {scene.n_objects} objects "
+                    f"(got {len(set(rows))})."
                 )
-            else:
-                full = old.copy()
-            full[rows] = block
-            scene.arrays[name] = full
-            caches = dict(scene.meta.get(CACHE_META_KEY) or {})
-            caches[name] = dict(info)
-            scene.meta = {**scene.meta, CACHE_META_KEY: caches}
-            self._restamp(cur, scene, version)  # validates (finite, JSON-able info) before any row is written
-            if old is None:
-                self._insert_array(cur, scene_id, name, full, scene.object_ids)
-            else:
-                self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ? AND object_id = ?",
-                                  [(scene_id, name, oid) for oid in ids])
-                self._insert_rows(cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
-                                  [(scene_id, name, oid, block[i].tobytes()) for i, oid in enumerate(ids)])
+            full = np.zeros((scene.n_objects, block.shape[1]), dtype=np.float32)
+        elif old.shape[1] != block.shape[1]:
+            raise ValueError(
+                f"Cache {name!r} has {old.shape[1]} columns; the scores have {block.shape[1]}. A cache with other "
+                "columns is a new cache: remove this one first (DbStore.remove_cache) or give all objects' rows."
+            )
+        else:
+            full = old.copy()
+        full[rows] = block
+        scene.arrays[name] = full
+        caches = dict(scene.meta.get(CACHE_META_KEY) or {})
+        caches[name] = dict(info)
+        scene.meta = {**scene.meta, CACHE_META_KEY: caches}
+        self._restamp(cur, scene, version)  # validates (finite, JSON-able info) before any row is written
+        if old is None:
+            self._insert_array(cur, scene_id, name, full, scene.object_ids)
+        else:
+            self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ? AND object_id = ?",
+                              [(scene_id, name, oid) for oid in ids])
+            self._insert_score_rows(cur, scene_id, name, ids, block)
 
     def remove_cache(self, scene_id: str, name: str) -> None:
         """Drop one score cache (its rows and its ``meta["caches"]`` entry), in one transaction."""
@@ -1040,10 +1103,7 @@ class DbStore:
             added = scene.object_ids[new.start:]
             for name, arr in arrays.items():
                 if name.startswith(CACHE_PREFIX):
-                    self._insert_rows(
-                        cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
-                        [(scene_id, name, oid, arr[new.start + i].tobytes()) for i, oid in enumerate(added)],
-                    )
+                    self._insert_score_rows(cur, scene_id, name, added, arr[new.start:])
                     self._q(cur, "UPDATE arrays SET n_rows = ? WHERE scene_id = ? AND name = ?",
                             (scene.n_objects, scene_id, name))
                 else:
@@ -1082,6 +1142,91 @@ class DbStore:
                             (scene.n_objects, np.ascontiguousarray(arr, dtype="<f4").tobytes(), scene_id, name))
         return kept
 
+    # ranking in SQL (PostgreSQL) ------------------------------------------------------------------------------
+    def cache_states(
+        self, name: str, scene_ids: Sequence[str] | None = None
+    ) -> list[tuple[str, int, Any, int | None, bool]]:
+        """Per scene (all, in memory order, or ``scene_ids`` in that order), what a search needs to trust the stored
+        score cache ``name`` without reading it: ``(scene_id, n_objects, meta["caches"][name] or None, n_cols or
+        None, rows_match)``, ``rows_match`` true when the cache's recorded ``object_ids`` are the scene's objects in
+        row order and every object has a score row. One snapshot; the object ids are compared inside the engine.
+
+        Raises:
+            KeyError: a scene of ``scene_ids`` is not in the memory (close ids are suggested).
+        """
+        json_of = "CAST(s.meta AS jsonb)" if self._engine.name == "postgresql" else "s.meta"
+        with self._read() as cur:
+            if self._engine.name == "postgresql":
+                match = (
+                    f"COALESCE({json_of} -> 'caches' -> ? -> 'object_ids' = (SELECT COALESCE(jsonb_agg(o.object_id "
+                    "ORDER BY o.row_index), '[]'::jsonb) FROM objects o WHERE o.scene_id = s.scene_id), false)"
+                )
+            else:
+                match = "NULL"
+            rows = self._q(cur, (
+                f"SELECT s.scene_id, s.n_objects, s.meta, a.n_cols, {match}, "
+                "(SELECT COUNT(*) FROM score_rows r WHERE r.scene_id = s.scene_id AND r.name = ?) "
+                "FROM scenes s LEFT JOIN arrays a ON a.scene_id = s.scene_id AND a.name = ? AND a.layout = 'rows' "
+                "ORDER BY s.position"
+            ), ((name,) if self._engine.name == "postgresql" else ()) + (name, name)).fetchall()
+        by_id = {str(r[0]): r for r in rows}
+        wanted = list(scene_ids) if scene_ids is not None else [str(r[0]) for r in rows]
+        out: list[tuple[str, int, Any, int | None, bool]] = []
+        for sid in wanted:
+            if sid not in by_id:
+                self._missing(sid)
+            _, n_obj, meta_text, n_cols, ids_match, n_rows = by_id[sid]
+            caches = json.loads(meta_text).get(CACHE_META_KEY)
+            info = caches.get(name) if isinstance(caches, dict) else None
+            ok = bool(ids_match) and int(n_rows) == int(n_obj)
+            out.append((sid, int(n_obj), info, None if n_cols is None else int(n_cols), ok))
+        return out
+
+    def rank_sql(
+        self,
+        name: str,
+        scene_ids: Sequence[str],
+        columns: Sequence[int],
+        weights: Sequence[float],
+        one_minus: Sequence[bool],
+        k: int,
+    ) -> list[tuple[str, int, str, float, list[float]]]:
+        """The ``k`` best objects of ``scene_ids`` by the FRAME score on the stored cache ``name``, ranked inside
+        PostgreSQL: ``sum_j w_j * s_j`` (``w_j * (1 - s_j)`` where ``one_minus``) over ``columns`` (0-based), in
+        that order, in float8, divided by ``sum_j w_j``: the same IEEE operations as
+        :func:`frame_retrieval.retrieval.score_objects`, so the same scores to the bit. Ties by the scene's place in
+        ``scene_ids``, then row. Returns ``(scene_id, row, object_id, score, [s_j for each column])`` best first.
+        Only for scenes whose cache is valid (see :meth:`cache_states`).
+
+        Raises:
+            MemoryFormatError: the engine is not PostgreSQL.
+        """
+        if self._engine.name != "postgresql":
+            raise _fail(self.location, "", "ranks in SQL only on PostgreSQL", "rank in-process (frame_retrieval.search)")
+        if not scene_ids or not columns:
+            return []
+        terms = []
+        params: list[Any] = []
+        for j, w, one in zip(columns, weights, one_minus, strict=True):
+            s = f"CAST(r.vec[{int(j) + 1}] AS float8)"
+            terms.append(f"((CAST(1 AS float8) - {s}) * CAST(%s AS float8))" if one else f"({s} * CAST(%s AS float8))")
+            params.append(float(w))
+        expr = terms[0]
+        for t in terms[1:]:
+            expr = f"({expr} + {t})"
+        den = float(np.asarray(weights, dtype=np.float64).sum())
+        evid = ", ".join(f"CAST(r.vec[{int(j) + 1}] AS float8)" for j in columns)  # the float32 value, exactly
+        sql = (
+            f"SELECT r.scene_id, o.row_index, r.object_id, ({expr}) / CAST(%s AS float8) AS score, {evid} "
+            "FROM score_rows r "
+            "JOIN unnest(CAST(%s AS text[])) WITH ORDINALITY AS q(scene_id, pos) ON q.scene_id = r.scene_id "
+            "JOIN objects o ON o.scene_id = r.scene_id AND o.object_id = r.object_id "
+            "WHERE r.name = %s ORDER BY score DESC, q.pos, o.row_index LIMIT %s"
+        )
+        with self._read() as cur:
+            rows = cur.execute(sql, (*params, den, list(scene_ids), name, int(k))).fetchall()
+        return [(str(r[0]), int(r[1]), str(r[2]), float(r[3]), [float(v) for v in r[4:]]) for r in rows]
+
     # maintenance ----------------------------------------------------------------------------------------------
     def schema_version(self) -> int:
         """The schema version recorded in the database."""
@@ -1113,6 +1258,14 @@ class DbStore:
                              "o.scene_id = r.scene_id AND o.object_id = r.object_id)").fetchone()[0]
             if n:
                 problems.append(f"{n} score row(s) belong to no object")
+            if getattr(self, "_pg_vectors", False):  # the real[] copy that SQL ranks must equal the float32 vector
+                bad = 0
+                for scores, vec in cur.execute("SELECT scores, vec FROM score_rows"):
+                    if vec is None or not np.array_equal(np.frombuffer(bytes(scores), dtype="<f4"),
+                                                         np.asarray(vec, dtype=np.float32)):
+                        bad += 1
+                if bad:
+                    problems.append(f"{bad} score row(s) whose real[] copy (score_rows.vec) differs from the scores")
             stored = {r[0]: (int(r[1]), r[2], r[3]) for r in self._q(
                 cur, "SELECT scene_id, n_objects, content_sha256, full_sha256 FROM scenes").fetchall()}
         for sid in self.scene_ids():
@@ -1331,18 +1484,20 @@ def import_folder(
     return store
 
 
-def check_write_target(out: str | os.PathLike[str], *, force: bool = False, append: bool = False) -> str:
+def check_write_target(
+    out: str | os.PathLike[str], *, force: bool = False, append: bool = False, can_append: bool = True
+) -> str:
     """Refuse early (before any encoding work) when :func:`write_scenes` would refuse ``out``; returns the location
     the memory will be written to (an SQLite file path or the URL).
 
     Raises:
         FileExistsError: ``out`` holds a memory and neither ``force`` nor ``append`` is given, or holds other files.
     """
-    return str(_write_target(out, force=force, append=append)[0])
+    return str(_write_target(out, force=force, append=append, can_append=can_append)[0])
 
 
 def _write_target(
-    out: str | os.PathLike[str], *, force: bool, append: bool
+    out: str | os.PathLike[str], *, force: bool, append: bool, can_append: bool = True
 ) -> tuple[str | Path, bool, Path | None]:
     """``(location, a memory exists there, a folder holding an old JSON memory or None)`` for a writer."""
     loc = memory_location(out)
@@ -1369,13 +1524,16 @@ def _write_target(
     if legacy is not None and not (force or append):
         raise FileExistsError(
             f"--out {legacy} holds a memory (the JSON + safetensors folder format). Pass --force to replace it, "
-            "--append to add the scenes to it (either moves it to memory.db), or choose an empty folder."
+            + ("--append to add the scenes to it (either moves it to memory.db), " if can_append else
+               "(which moves it to memory.db) ")
+            + "or choose an empty folder."
         )
     if exists and not (force or append):
         raise FileExistsError(
             f"--out {os.fspath(out)} already holds a memory"
             + ("" if os.fspath(out) == str(loc) else f" ({loc})")
-            + ". Pass --force to replace it, --append to add the scenes to it, or choose another destination."
+            + (". Pass --force to replace it, --append to add the scenes to it, or choose another destination."
+               if can_append else ". Pass --force to replace it, or choose another destination.")
         )
     return loc, exists, legacy
 

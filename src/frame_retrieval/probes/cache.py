@@ -65,6 +65,17 @@ def cache_status(scene: Scene, probes: ProbeSet) -> str:
     return stored_cache_status(info, None if arr is None else arr.shape, scene.object_ids, probes)
 
 
+def cache_info_matches(info: Any, probes: ProbeSet) -> bool:
+    """Whether a cache's description (its entry in ``scene.meta["caches"]``) says it was computed by ``probes``:
+    the same attributes, input kind and probe hash."""
+    return (
+        isinstance(info, dict)
+        and info.get("attributes") == list(probes.attributes)
+        and info.get("input") == probes.input_kind
+        and info.get("probes_hash") == probes.hash
+    )
+
+
 def stored_cache_status(
     info: Any, shape: tuple[int, ...] | None, object_ids: Sequence[str], probes: ProbeSet
 ) -> str:
@@ -72,13 +83,7 @@ def stored_cache_status(
     ``scene.meta["caches"]`` (``info``), the shape of its array (None: no array) and the scene's object ids."""
     if shape is None or not isinstance(info, dict):
         return "missing"
-    if (
-        info.get("attributes") != list(probes.attributes)
-        or info.get("input") != probes.input_kind
-        or info.get("probes_hash") != probes.hash
-        or len(shape) != 2
-        or shape[1] != probes.n_attributes
-    ):
+    if not cache_info_matches(info, probes) or len(shape) != 2 or shape[1] != probes.n_attributes:
         return "stale"
     if info.get("object_ids") == list(object_ids) and shape[0] == len(object_ids):
         return "valid"

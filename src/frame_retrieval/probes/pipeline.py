@@ -158,10 +158,12 @@ def cache_memory(
     Returns ``{"scenes": n, "objects": n, "computed": scenes whose cache was not already valid}``.
     """
     from frame_retrieval._progress import progress_iter
-    from frame_retrieval.memory.db import open_reader
-    from frame_retrieval.probes.cache import cache_status, ensure_cache
+    from frame_retrieval.memory.db import DbStore, open_reader
+    from frame_retrieval.memory.store import CACHE_META_KEY
+    from frame_retrieval.probes.cache import cache_name, cache_status, ensure_cache
 
     probes = ProbeSet.load(probes_dir)
+    name = cache_name(probes)
     store = open_reader(memory)
     ids = list(scene_ids) if scene_ids is not None else store.scene_ids()
     n_obj = 0
@@ -172,6 +174,13 @@ def cache_memory(
             ensure_cache(scene, probes)
             to_save.append(scene)
         n_obj += scene.n_objects
-    if to_save:
+    if to_save and isinstance(store, DbStore):
+        # a database stores only the cache rows (one transaction for all scenes), not whole scenes again
+        store.update_caches(
+            (s.scene_id, name, s.meta[CACHE_META_KEY][name], s.arrays[name], None) for s in to_save
+        )
+    elif to_save:
         store.save_many(to_save)
+    if isinstance(store, DbStore):
+        store.close()
     return {"scenes": len(ids), "objects": n_obj, "computed": len(to_save)}
