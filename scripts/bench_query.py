@@ -94,13 +94,14 @@ def main() -> None:
     for t in texts[:50]:  # warm-up
         answer_from_scores(S, cols, ids, dec.decompose(t), top_k=5)
 
+    usable = set(cols)
     t_dec, t_score, t_sort, t_answer, t_e2e = [], [], [], [], []
     empty = 0
     for t in texts:
         t0 = time.perf_counter()
         d = dec.decompose(t)
         t1 = time.perf_counter()
-        if not d.weights and not d.exclusions:
+        if not any(a in usable for a in (*d.weights, *d.exclusions)):  # nothing to score with these probes
             empty += 1
             continue
         sc = score_objects(S, cols, d)
@@ -119,7 +120,7 @@ def main() -> None:
         t_e2e.append(time.perf_counter() - t0)
 
     print(f"query latency over {len(texts)} queries, {args.objects}-object scene, cached scores [{args.objects}, {probes.n_attributes}]")
-    print(f"  ({empty} queries had no recognised attribute and were not timed part by part)")
+    print(f"  ({empty} queries had no recognised attribute with a probe and were not timed part by part)")
     print(f"  {'part':<34} {'p50 ms':>8} {'p99 ms':>8}")
     for name, xs in (
         ("lexicon decomposition", t_dec),

@@ -366,6 +366,17 @@ def test_a_failed_first_import_leaves_no_memory(location: str, tmp_path: Path) -
         assert store.scene_ids() == ["a", "b", "c"] and store.version() == 1
 
 
+def test_import_of_a_database_folder_says_to_export_it_first(tmp_path: Path) -> None:
+    """`frame memory import` reads the folder format; a world folder (memory.db) gets a clear error, not 'no index'."""
+    with create_store(tmp_path / "world") as store:
+        store.save(make_scene("a", 1))
+    with pytest.raises(MemoryFormatError, match=r"holds a database memory \(memory.db\).*export"):
+        import_folder(tmp_path / "world", tmp_path / "copy.db")
+    assert not (tmp_path / "copy.db").exists()
+    result = CliRunner().invoke(app, ["memory", "import", str(tmp_path / "world"), str(tmp_path / "copy.db")])
+    assert result.exit_code != 0 and "frame memory export" in result.output
+
+
 def test_a_writer_that_waits_too_long_gets_a_clear_error(location: str, monkeypatch: pytest.MonkeyPatch) -> None:
     create_store(location).close()
     monkeypatch.setattr(memdb, "LOCK_TIMEOUT_S", 0.5)

@@ -1315,6 +1315,18 @@ def import_folder(
     Returns:
         The open destination store.
     """
+    if not is_postgres_location(folder):
+        root = Path(folder)
+        if root.is_dir() and (root / DB_NAME).exists() and not (root / INDEX_NAME).exists():
+            raise _fail(
+                str(root), "", f"holds a database memory ({DB_NAME}), not a memory folder (memory.json + scenes/)",
+                fix(
+                    f"read {str(root / DB_NAME)!r} where it is (every reader takes it), or write the folder format "
+                    "first with export_folder(open_store(...), out) and import that",
+                    f"every command reads {root / DB_NAME} where it is; to copy it into another database, export "
+                    f"it first (`frame memory export {root} FOLDER`) and import that folder",
+                ),
+            )
     src = MemoryStore(folder)
     meta = src.meta
     try:
