@@ -71,7 +71,7 @@ def env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 
 def test_health_reports_what_is_loaded(env: dict[str, Any]) -> None:
-    r = env["client"].get("/health")
+    r = env["client"].get("/v1/health")
     assert r.status_code == 200
     h = r.json()
     assert h["status"] == "ok" and h["n_scenes"] == 2 and h["n_objects"] == 11
@@ -96,7 +96,7 @@ def test_write_caches_saves_computed_caches(env: dict[str, Any], tmp_path: Path)
 
 def test_scenes_and_objects(env: dict[str, Any]) -> None:
     c = env["client"]
-    r = c.get("/scenes")
+    r = c.get("/v1/scenes")
     assert r.status_code == 200
     assert r.json() == {
         "scenes": [
@@ -104,7 +104,7 @@ def test_scenes_and_objects(env: dict[str, Any]) -> None:
             {"scene_id": "house_001", "n_objects": 4, "n_rooms": 1},
         ]
     }
-    r = c.get("/scenes/house_001/objects")
+    r = c.get("/v1/scenes/house_001/objects")
     assert r.status_code == 200
     body = r.json()
     assert body["scene_id"] == "house_001" and body["n_objects"] == 4
@@ -120,19 +120,19 @@ def test_scenes_and_objects(env: dict[str, Any]) -> None:
 def test_unknown_scene_is_404_with_close_ids(env: dict[str, Any]) -> None:
     c = env["client"]
     for r in (
-        c.get("/scenes/house_00/objects"),
-        c.post("/query", json={"scene_id": "house_00", "query": "a wooden table"}),
+        c.get("/v1/scenes/house_00/objects"),
+        c.post("/v1/query", json={"scene_id": "house_00", "query": "a wooden table"}),
     ):
         assert r.status_code == 404
         body = r.json()
         assert "house_00" in body["detail"] and "Did you mean" in body["detail"]
         assert body["scene_id"] == "house_00" and "house_000" in body["close"]
-    r = c.get("/scenes/zzz/objects")
-    assert r.status_code == 404 and r.json()["close"] == [] and "GET /scenes" in r.json()["detail"]
+    r = c.get("/v1/scenes/zzz/objects")
+    assert r.status_code == 404 and r.json()["close"] == [] and "GET /v1/scenes" in r.json()["detail"]
 
 
 def test_vocabulary(env: dict[str, Any]) -> None:
-    r = env["client"].get("/vocabulary")
+    r = env["client"].get("/v1/vocabulary")
     assert r.status_code == 200
     v = r.json()
     assert v["n_attributes"] == len(ATTRIBUTES) == 47
@@ -144,11 +144,11 @@ def test_vocabulary(env: dict[str, Any]) -> None:
 
 def test_decompose(env: dict[str, Any]) -> None:
     c = env["client"]
-    r = c.post("/decompose", json={"query": "a wooden table, preferably not metal"})
+    r = c.post("/v1/decompose", json={"query": "a wooden table, preferably not metal"})
     assert r.status_code == 200
     assert r.json() == get_decomposer("lexicon").decompose("a wooden table, preferably not metal").to_json()
     assert r.json()["weights"] == {"cat_table": 1.0, "mat_wood": 1.0} and r.json()["exclusions"] == {"mat_metal": 0.8}
-    r = c.post("/decompose", json={"query": "chair", "backend": "oracle"})
+    r = c.post("/v1/decompose", json={"query": "chair", "backend": "oracle"})
     assert r.status_code == 200 and r.json()["weights"] == {"cat_chair": 1.0} and r.json()["backend"] == "oracle"
 
 
@@ -166,7 +166,7 @@ def test_query_equals_retrieve(
     body: dict[str, Any] = {"scene_id": scene_id, "query": query, "top_k": top_k}
     if backend is not None:
         body["backend"] = backend
-    r = env["client"].post("/query", json=body)
+    r = env["client"].post("/v1/query", json=body)
     assert r.status_code == 200, r.text
     got = r.json()
     # the reference: retrieve on a freshly loaded scene with the same probes and decomposition
@@ -185,12 +185,12 @@ def test_query_equals_retrieve(
 
 def test_query_default_top_k_is_5_and_empty_answers_carry_a_note(env: dict[str, Any]) -> None:
     c = env["client"]
-    r = c.post("/query", json={"scene_id": "house_000", "query": "a wooden table"})
+    r = c.post("/v1/query", json={"scene_id": "house_000", "query": "a wooden table"})
     assert r.status_code == 200 and r.json()["top_k"] == 5 and len(r.json()["ranked"]) == 5
-    r = c.post("/query", json={"scene_id": "house_000", "query": "hello there"})
+    r = c.post("/v1/query", json={"scene_id": "house_000", "query": "hello there"})
     assert r.status_code == 200
     assert r.json()["ranked"] == [] and "no recognised attribute" in r.json()["note"]
-    r = c.post("/query", json={"scene_id": "house_000", "query": "a leather couch"})  # no probe for either
+    r = c.post("/v1/query", json={"scene_id": "house_000", "query": "a leather couch"})  # no probe for either
     assert r.status_code == 200
     assert r.json()["ranked"] == [] and r.json()["dropped"] == ["cat_couch", "mat_leather"]
     assert "none of the query's attributes has a probe" in r.json()["note"]
@@ -206,17 +206,17 @@ def _bad_fields(r: Any) -> list[str]:
 def test_bad_request_fields_are_422_naming_the_field(env: dict[str, Any]) -> None:
     c = env["client"]
     ok = {"scene_id": "house_000", "query": "a wooden table"}
-    assert _bad_fields(c.post("/query", json={**ok, "top_k": 0})) == ["top_k"]
-    assert _bad_fields(c.post("/query", json={**ok, "top_k": "3"})) == ["top_k"]
-    assert _bad_fields(c.post("/query", json={**ok, "backend": "lexicn"})) == ["backend"]
-    assert _bad_fields(c.post("/query", json={**ok, "topk": 3})) == ["topk"]  # extra="forbid"
-    assert _bad_fields(c.post("/query", json={**ok, "query": ""})) == ["query"]
-    assert _bad_fields(c.post("/query", json={"query": "x"})) == ["scene_id"]
-    assert _bad_fields(c.post("/decompose", json={"text": "x"})) == ["query", "text"]
+    assert _bad_fields(c.post("/v1/query", json={**ok, "top_k": 0})) == ["top_k"]
+    assert _bad_fields(c.post("/v1/query", json={**ok, "top_k": "3"})) == ["top_k"]
+    assert _bad_fields(c.post("/v1/query", json={**ok, "backend": "lexicn"})) == ["backend"]
+    assert _bad_fields(c.post("/v1/query", json={**ok, "topk": 3})) == ["topk"]  # extra="forbid"
+    assert _bad_fields(c.post("/v1/query", json={**ok, "query": ""})) == ["query"]
+    assert _bad_fields(c.post("/v1/query", json={"query": "x"})) == ["scene_id"]
+    assert _bad_fields(c.post("/v1/decompose", json={"text": "x"})) == ["query", "text"]
     # a value only the engine can judge: an unknown composition for the oracle
-    r = c.post("/decompose", json={"query": "wooden_tabel", "backend": "oracle"})
+    r = c.post("/v1/decompose", json={"query": "wooden_tabel", "backend": "oracle"})
     assert _bad_fields(r) == ["query"] and "Unknown composition" in r.json()["detail"][0]["msg"]
-    r = c.post("/query", json={**ok, "query": "wooden_tabel", "backend": "oracle"})
+    r = c.post("/v1/query", json={**ok, "query": "wooden_tabel", "backend": "oracle"})
     assert _bad_fields(r) == ["query"]
 
 
@@ -226,7 +226,7 @@ def test_llm_backend_without_endpoint_is_503(env: dict[str, Any], monkeypatch: p
     service = FrameService(env["root"] / "mem", env["root"] / "probes", progress=False)
     from frame_retrieval.service.app import build_app
 
-    r = TestClient(build_app(service)).post("/decompose", json={"query": "a table", "backend": "llm"})
+    r = TestClient(build_app(service)).post("/v1/decompose", json={"query": "a table", "backend": "llm"})
     assert r.status_code == 503 and "FRAME_LLM_BASE_URL" in r.json()["detail"]
 
 
@@ -283,12 +283,21 @@ def test_serve_binds_to_loopback_by_default(env: dict[str, Any], monkeypatch: py
     assert seen[0].app.state.service.default_backend == "lexicon"
 
 
-def test_serve_warns_when_exposed(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
-    r, seen = _run_serve(env, monkeypatch, "--host", "0.0.0.0", "--port", "9123", "--backend", "oracle")
+def test_serve_needs_a_token_when_exposed(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("FRAME_SERVICE_TOKEN", raising=False)
+    r, seen = _run_serve(env, monkeypatch, "--host", "0.0.0.0", "--port", "9123")
+    assert r.exit_code != 0 and not seen
+    assert "needs a token" in r.output and "--token" in r.output
+    r, seen = _run_serve(env, monkeypatch, "--host", "0.0.0.0", "--port", "9123", "--backend", "oracle",
+                         "--token", "s3cret")
     assert r.exit_code == 0, r.output
     assert seen[0].host == "0.0.0.0" and seen[0].port == 9123
-    assert "Warning" in r.output and "every network interface" in r.output
-    assert seen[0].app.state.service.default_backend == "oracle"
+    assert "Warning" in r.output and "every network interface" in r.output and "token required" in r.output
+    assert seen[0].app.state.service.default_backend == "oracle" and seen[0].app.state.token == "s3cret"
+    monkeypatch.setenv("FRAME_SERVICE_TOKEN", "from-env")
+    r, seen = _run_serve(env, monkeypatch, "--host", "0.0.0.0")
+    assert r.exit_code == 0, r.output
+    assert seen[0].app.state.token == "from-env"
 
 
 def test_serve_rejects_bad_options(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

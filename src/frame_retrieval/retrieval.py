@@ -12,7 +12,7 @@ selects the k best by partial selection (``argpartition``) and sorts only those 
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -209,8 +209,11 @@ def answer_from_scores(
     decomposition: DecompositionLike,
     top_k: int | None = None,
     scene_id: str | None = None,
+    scores: np.ndarray | None = None,
 ) -> Answer:
-    """Rank objects from a score matrix ``S`` ``[n_objects, len(columns)]`` and build an :class:`Answer` with evidence."""
+    """Rank objects from a score matrix ``S`` ``[n_objects, len(columns)]`` and build an :class:`Answer` with evidence.
+
+    ``scores``: the ``[n_objects]`` scores when already computed (default :func:`score_objects` of ``S``)."""
     if top_k is not None and top_k < 1:
         raise ValueError(f"top_k must be a positive integer or None; got {top_k!r}.")
     weights, exclusions, dropped = usable_terms(columns, decomposition)
@@ -223,7 +226,8 @@ def answer_from_scores(
         )
         notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
         return Answer(ranked=[], dropped=dropped, note="; ".join(notes), scene_id=scene_id)
-    scores = score_objects(S, columns, decomposition)
+    if scores is None:
+        scores = score_objects(S, columns, decomposition)
     order = rank(scores, top_k)
     col = {a: j for j, a in enumerate(columns)}
     used = list(weights) + [a for a in exclusions if a not in weights]
@@ -359,6 +363,104 @@ def carried_note(note: str, ranked: bool, decomposition: DecompositionLike) -> s
     return note
 
 
+@dataclass(frozen=True)
+class QueryRun:
+    """One query answered on one scene by :func:`run_query`.
+
+    Attributes:
+        answer: the ranked answer (the decomposition's note carried in, :func:`carry_note`); None with
+            ``build_answer=False``.
+        decomposition: what the decomposer made of the text (``queries.Decomposition``).
+        scores: ``[n_objects]`` float64 score of every object in scene order (zeros when nothing could be ranked).
+        decompose_ms, rank_ms: wall-clock of the decomposition and of scoring + ranking, in ms.
+    """
+
+    answer: Answer | None
+    decomposition: Any
+    scores: np.ndarray
+    decompose_ms: float
+    rank_ms: float
+
+    def decomposition_json(self) -> dict[str, Any]:
+        """The decomposition as JSON (``weights``, ``exclusions``, and ``unknown``, ``note``, ``backend`` when known)."""
+        return decomposition_json(self.decomposition)
+
+
+def decomposition_json(decomposition: DecompositionLike) -> dict[str, Any]:
+    """``decomposition.to_json()`` when it has one, else ``{"weights", "exclusions"}``."""
+    to_json = getattr(decomposition, "to_json", None)
+    if callable(to_json):
+        out: dict[str, Any] = to_json()
+        return out
+    return {"weights": dict(decomposition.weights), "exclusions": dict(decomposition.exclusions)}
+
+
+def run_query(
+    scene: Scene,
+    probes: ProbeSet,
+    text: str,
+    decomposer: Any,
+    *,
+    top_k: int | None = 5,
+    lazy: bool = False,
+    scores: np.ndarray | None = None,
+    score_fn: Callable[[np.ndarray, Any], np.ndarray] | None = None,
+    build_answer: bool = True,
+    decomposition: Any = None,
+) -> QueryRun:
+    """THE query path of FRAME: decompose ``text``, read the scene's evidence, score and rank its objects.
+
+    ``frame query`` (through :func:`query_memory`), the HTTP service and the FRAME methods
+    (:class:`frame_retrieval.methods.frame.FrameRetriever`) all answer through this function.
+
+    Args:
+        scene: the scene (its eager score cache is used, or computed in RAM when missing, see
+            :func:`frame_retrieval.probes.cache.ensure_cache`).
+        probes: the probe set; its attributes are the columns of the score matrix.
+        text: the query (a composition name for the oracle decomposer).
+        decomposer: anything with ``decompose(text)`` (``queries.get_decomposer(...)``).
+        top_k: how many objects the answer lists (None: all).
+        lazy: evaluate only the probes the query needs instead of the cache (``frame query --lazy``).
+        scores: the scene's score matrix ``S_s`` ``[n_objects, probes.n_attributes]`` when the caller holds it
+            already (the service keeps it in RAM); skips the cache lookup.
+        score_fn: ``(S [n_objects, n_attributes], decomposition) -> [n_objects]`` scores; default the paper's rule
+            :func:`score_objects` (the rule variants of :mod:`frame_retrieval.methods.frame_rules` pass their own).
+        build_answer: False skips building the :class:`Answer` (the benchmark needs only ``scores``).
+        decomposition: an already decomposed query (then ``text`` is only carried; ``decompose_ms`` is 0).
+
+    Returns:
+        a :class:`QueryRun`.
+    """
+    import time
+
+    from frame_retrieval.probes.cache import ensure_cache, lazy_scores
+
+    t0 = time.perf_counter()
+    dec = decomposition if decomposition is not None else decomposer.decompose(text)
+    t1 = time.perf_counter()
+    weights, exclusions, _ = usable_terms(probes.attributes, dec)
+    if lazy:
+        cols = list(weights) + [a for a in exclusions if a not in weights]
+        S = lazy_scores(scene, probes, cols)
+    else:
+        cols = list(probes.attributes)
+        S = scores if scores is not None else ensure_cache(scene, probes)
+    if weights or exclusions:
+        per_object = (score_fn or (lambda m, d: score_objects(m, cols, d)))(S, dec)
+    else:
+        per_object = np.zeros(scene.n_objects)
+    answer = None
+    if build_answer:
+        answer = carry_note(
+            answer_from_scores(S, cols, scene.object_ids, dec, top_k=top_k, scene_id=scene.scene_id,
+                               scores=per_object if weights or exclusions else None),
+            dec,
+        )
+    t2 = time.perf_counter()
+    return QueryRun(answer=answer, decomposition=dec, scores=per_object, decompose_ms=(t1 - t0) * 1e3,
+                    rank_ms=(t2 - t1) * 1e3)
+
+
 def query_memory(
     memory: str | Any,
     probes_dir: str | Any,
@@ -369,7 +471,7 @@ def query_memory(
     lazy: bool = False,
     decomposer_config: Mapping[str, Any] | None = None,
 ) -> tuple[Answer, dict[str, Any], Scene]:
-    """Decompose ``text`` with ``backend`` and answer it on a stored scene (the `frame query` command).
+    """Load a stored scene and answer ``text`` on it with :func:`run_query` (the `frame query` command).
 
     ``memory``: a memory folder, an SQLite file or a ``postgresql://`` URL (:func:`frame_retrieval.memory.db.open_store`).
 
@@ -386,13 +488,6 @@ def query_memory(
     probes = ProbeSet.load(probes_dir)
     with open_reader(memory) as store:
         scene = store.load(scene_id)
-    decomposition = decomposer.decompose(text)
-    answer = retrieve(scene, probes, decomposition, top_k=top_k, lazy=lazy)
-    answer = carry_note(answer, decomposition)
-    to_json = getattr(decomposition, "to_json", None)
-    dec = (
-        to_json()
-        if callable(to_json)
-        else {"weights": dict(decomposition.weights), "exclusions": dict(decomposition.exclusions)}
-    )
-    return answer, dec, scene
+    run = run_query(scene, probes, text, decomposer, top_k=top_k, lazy=lazy)
+    assert run.answer is not None
+    return run.answer, run.decomposition_json(), scene

@@ -38,11 +38,29 @@ def serve(
     max_json_depth: int | None = typer.Option(
         None, "--max-json-depth", help="Deepest JSON nesting of a request body (else FRAME_MAX_JSON_DEPTH, 64)."
     ),
+    token: str | None = typer.Option(
+        None, "--token", envvar="FRAME_SERVICE_TOKEN", show_envvar=True,
+        help="Bearer token every API request must carry (else FRAME_SERVICE_TOKEN); required off loopback.",
+    ),
+    workers: int = typer.Option(1, "--workers", help="Server processes (each holds the memory; database: shared)."),
+    refresh_s: float = typer.Option(
+        0.0, "--refresh-s", help="Read the memory's version at most this often to see other processes' writes (0: always)."
+    ),
+    max_batch: int = typer.Option(64, "--max-batch", help="Queries in one POST /v1/query/batch."),
+    max_objects: int = typer.Option(5000, "--max-objects", help="Objects in one write request."),
+    max_write_body_bytes: int = typer.Option(
+        64 * 1024 * 1024, "--max-write-body-bytes", help="Body bytes of a write (objects carry embeddings)."
+    ),
+    llm_per_minute: float = typer.Option(30.0, "--llm-per-minute", help="LLM-backed requests per client and minute."),
+    llm_burst: int = typer.Option(5, "--llm-burst", help="LLM-backed requests a client may send at once."),
+    llm_cache_entries: int = typer.Option(
+        10_000, "--llm-cache-entries", help="Most new LLM answers stored in the on-disk cache (0: none)."
+    ),
 ) -> None:
-    """Serve FRAME queries over HTTP (GET /health, /scenes, /vocabulary; POST /query, /decompose; docs at /docs)."""
+    """Serve FRAME over HTTP: /v1 queries, search, batches, scene and object writes; the web page at /ui, docs at /docs."""
     try:
-        from frame_retrieval.service import create_app, exposure_warning
-        from frame_retrieval.service.server import LOG_LEVELS, run_app
+        from frame_retrieval.service import ServiceLimits, check_exposure, create_app, exposure_warning
+        from frame_retrieval.service.server import LOG_LEVELS, TokenRequiredError, serve_settings
     except ImportError as e:
         fail(str(e))
     if not 1 <= port <= 65535:
@@ -51,30 +69,52 @@ def serve(
     limits = limits_from_options(max_body_bytes=max_body_bytes, max_json_depth=max_json_depth)
     if log_level not in LOG_LEVELS:
         fail(f"--log-level must be one of {', '.join(LOG_LEVELS)}; got {log_level!r}.")
-    warning = exposure_warning(host)
+    if workers < 1:
+        fail(f"--workers must be a positive integer; got {workers}.")
+    if refresh_s < 0:
+        fail(f"--refresh-s must be >= 0 seconds; got {refresh_s:g}.")
+    token = token.strip() if token else None
+    try:
+        check_exposure(host, token)
+        service_limits = ServiceLimits(
+            max_batch=max_batch, max_objects=max_objects, max_write_body_bytes=max_write_body_bytes,
+            llm_per_minute=llm_per_minute, llm_burst=llm_burst, llm_cache_entries=llm_cache_entries,
+        )
+    except (TokenRequiredError, ValueError) as e:
+        fail(str(e).replace("ServiceLimits.", "--").replace("_", "-") if not isinstance(e, TokenRequiredError)
+             else str(e))
+    warning = exposure_warning(host, token)
     if warning:
         typer.echo(f"Warning: {warning}", err=True)
     llm_config: dict[str, Any] = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout}
     try:
-        app = create_app(memory, probes, backend, llm_config=llm_config, write_caches=write_caches)
+        app = create_app(memory, probes, backend, llm_config=llm_config, write_caches=write_caches, limits=limits,
+                         token=token, service_limits=service_limits, refresh_s=refresh_s)
     except MissingDependencyError:
         raise  # one install hint, exit code 1 (cli.main.FrameGroup)
     except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
         fail(str(e.args[0]) if e.args else str(e))
-    app.state.input_limits = limits
     health = app.state.service.health()
     shown = f"[{host}]" if ":" in host and not host.startswith("[") else host
     typer.echo(
         f"FRAME service: {health['n_scenes']} scene(s), {health['n_objects']} object(s), "
-        f"{health['probes']['n_attributes']} probes ({health['probes']['input_kind']}), backend {backend}; "
-        f"http://{shown}:{port}  (API docs at /docs)",
+        f"{health['probes']['n_attributes']} probes ({health['probes']['input_kind']}), backend {backend}"
+        f"{', writable' if health['store']['writable'] else ', read-only (a folder)'}"
+        f"{', token required' if token else ''}, {workers} worker(s); "
+        f"http://{shown}:{port}  (web page at /ui, API docs at /docs)",
         err=True,
     )
+    from dataclasses import asdict
+
     from frame_retrieval._wording import cli_wording
 
+    settings = {"memory": str(memory), "probes": str(probes), "backend": backend, "llm_config": llm_config,
+                "write_caches": write_caches, "token": token, "refresh_s": refresh_s,
+                "input_limits": asdict(limits), "service_limits": asdict(service_limits)}
     try:
         with cli_wording(False):  # answers to HTTP clients name no CLI flags
-            run_app(app, host=host, port=port, log_level=log_level)
+            serve_settings(settings, host=host, port=port, log_level=log_level, workers=workers,
+                           app=app if workers == 1 else None)
     except ValueError as e:
         fail(str(e))
     except OSError as e:  # e.g. the address is in use or not on this machine

@@ -1117,6 +1117,148 @@ class DbStore:
     def __repr__(self) -> str:
         return f"DbStore({self.location!r}, engine={self.engine!r})"
 
+    # added for the HTTP service (issue 10) ----------------------------------------------------------------------
+    def scene_versions(self) -> list[tuple[str, int]]:
+        """(scene id, scene version) of every scene in memory order, in one query (a reader following the memory
+        compares them with what it holds)."""
+        with self._read() as cur:
+            rows = self._q(cur, "SELECT scene_id, version FROM scenes ORDER BY position").fetchall()
+        return [(str(r[0]), int(r[1])) for r in rows]
+
+    def change_objects(
+        self,
+        scene_id: str,
+        *,
+        add: Sequence[ObjectNode] = (),
+        update: Sequence[ObjectNode] = (),
+        remove: Iterable[str] = (),
+        rows: Mapping[str, np.ndarray] | None = None,
+        caches: Mapping[str, Mapping[str, Any]] | None = None,
+        drop_arrays: Iterable[str] = (),
+    ) -> Scene:
+        """Remove, replace and append objects of a stored scene in **one** transaction, touching only their rows.
+
+        Order inside the transaction: ``drop_arrays`` are removed (e.g. score caches of other probes that would no
+        longer cover every object), the objects ``remove`` are removed, the objects ``update`` replace the stored
+        objects with the same ids (row kept), the objects ``add`` are appended.
+
+        Args:
+            rows: array name -> ``[len(update) + len(add), d]`` float32 rows, those of ``update`` first. When adding,
+                every array of the scene needs rows (:meth:`Scene.add_objects`); an array not named keeps the updated
+                objects' rows.
+            caches: cache name -> the new ``meta["caches"][name]`` entry, written with the change (its
+                ``object_ids`` must then list the scene's objects after the change).
+            drop_arrays: array names to remove first (their meta entry under ``caches`` too).
+
+        Returns:
+            the scene as stored after the change.
+
+        Raises:
+            KeyError: no such scene, or an object to remove or update is not in it. ValueError /
+            MemoryFormatError: a duplicate id, a missing or mis-shaped row block, a non-finite value. Nothing is
+            changed then.
+        """
+        rows = dict(rows or {})
+        add, update = list(add), list(update)
+        drop = list(dict.fromkeys(remove))
+        n_upd = len(update)
+        with self._write() as cur:
+            version = self._bump(cur)
+            scene = self._load_for_update(cur, scene_id)
+            for name in drop_arrays:
+                if name in scene.arrays:
+                    del scene.arrays[name]
+                    self._q(cur, "DELETE FROM arrays WHERE scene_id = ? AND name = ?", (scene_id, name))
+                    self._q(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ?", (scene_id, name))
+                    info = dict(scene.meta.get(CACHE_META_KEY) or {})
+                    if name in info:
+                        del info[name]
+                        scene.meta = {k: v for k, v in scene.meta.items() if k != CACHE_META_KEY}
+                        if info:
+                            scene.meta[CACHE_META_KEY] = info
+            before = set(scene.arrays)
+            if drop:
+                scene.remove_objects(drop)
+            idx = [scene.index_of(n.object_id) for n in update]
+            if len(set(idx)) != len(idx):
+                raise ValueError(f"Scene {scene_id!r}: an object to update appears twice; give each object once.")
+            for name, block in rows.items():
+                block = np.asarray(block, dtype=np.float32)
+                if block.ndim != 2 or block.shape[0] != n_upd + len(add):
+                    raise ValueError(
+                        f"Scene {scene_id!r}: rows for array {name!r} have shape {list(block.shape)}; expected "
+                        f"[{n_upd + len(add)}, d] (the updated objects' rows, then the added objects')."
+                    )
+                rows[name] = block
+                if n_upd:
+                    if name not in scene.arrays:
+                        raise ValueError(f"Scene {scene_id!r} has no array {name!r} to update rows of.")
+                    arr = scene.arrays[name].copy()
+                    if arr.shape[1] != block.shape[1]:
+                        raise ValueError(f"Scene {scene_id!r}: array {name!r} has {arr.shape[1]} columns; the rows "
+                                         f"have {block.shape[1]}.")
+                    arr[idx] = block[:n_upd]
+                    scene.arrays[name] = arr
+            for i, node in zip(idx, update, strict=True):
+                scene.objects[i] = node
+            start = scene.n_objects
+            if add:
+                scene.add_objects(add, {name: block[n_upd:] for name, block in rows.items()})
+            if caches:
+                info = dict(scene.meta.get(CACHE_META_KEY) or {})
+                info.update({k: dict(v) for k, v in caches.items()})
+                scene.meta = {**scene.meta, CACHE_META_KEY: info}
+            self._restamp(cur, scene, version)  # validates the whole scene before any object row is written
+            doc, _, _, arrays = _prepare(scene, f"scene {scene_id!r} (saving to {self.location})")
+            ids = scene.object_ids
+            if drop:
+                self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND object_id = ?",
+                                  [(scene_id, oid) for oid in drop])
+                self._insert_rows(cur, "DELETE FROM objects WHERE scene_id = ? AND object_id = ?",
+                                  [(scene_id, oid) for oid in drop])
+                self._q(cur, "UPDATE objects SET row_index = -1 - row_index WHERE scene_id = ?", (scene_id,))
+                self._insert_rows(cur, "UPDATE objects SET row_index = ? WHERE scene_id = ? AND object_id = ?",
+                                  [(i, scene_id, oid) for i, oid in enumerate(ids[:start])])
+                self._q(cur, "DELETE FROM edges WHERE scene_id = ?", (scene_id,))
+                self._insert_rows(
+                    cur, "INSERT INTO edges (scene_id, position, subject, relation, object) VALUES (?, ?, ?, ?, ?)",
+                    [(scene_id, i, e.subject, e.relation, e.object) for i, e in enumerate(scene.edges)],
+                )
+            self._insert_rows(
+                cur,
+                "UPDATE objects SET asset_id = ?, category = ?, labels = ?, cx = ?, cy = ?, cz = ?, sx = ?, sy = ?, "
+                "sz = ?, room = ?, caption = ?, short_caption = ?, extra = ? WHERE scene_id = ? AND object_id = ?",
+                [
+                    (o["asset_id"], o["category"], _canon(o["labels"]), *map(float, o["center"]),
+                     *map(float, o["size"]), o["room"], o["caption"], o["short_caption"], _canon(o["extra"]),
+                     scene_id, o["object_id"])
+                    for o in (doc["objects"][i] for i in idx)
+                ],
+            )
+            if add:
+                self._insert_objects(cur, scene_id, doc["objects"][start:], start)
+            upd_ids = [n.object_id for n in update]
+            added = ids[start:]
+            for name, arr in arrays.items():
+                if name not in before:  # a new array (the scene had no objects, or a cache given in full)
+                    self._insert_array(cur, scene_id, name, arr, ids)
+                elif name.startswith(CACHE_PREFIX):
+                    if name in rows and upd_ids:
+                        self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ? AND "
+                                               "object_id = ?", [(scene_id, name, oid) for oid in upd_ids])
+                    new_rows = [(oid, idx[k]) for k, oid in enumerate(upd_ids)] if name in rows else []
+                    new_rows += [(oid, start + k) for k, oid in enumerate(added)]
+                    self._insert_rows(
+                        cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
+                        [(scene_id, name, oid, arr[r].tobytes()) for oid, r in new_rows],
+                    )
+                    self._q(cur, "UPDATE arrays SET n_rows = ? WHERE scene_id = ? AND name = ?",
+                            (scene.n_objects, scene_id, name))
+                elif drop or add or name in rows:
+                    self._q(cur, "UPDATE arrays SET n_rows = ?, data = ? WHERE scene_id = ? AND name = ?",
+                            (scene.n_objects, np.ascontiguousarray(arr, dtype="<f4").tobytes(), scene_id, name))
+        return scene
+
 
 class SceneReader:
     """An in-process reader that keeps loaded scenes in RAM and reloads a scene only when its version moved.

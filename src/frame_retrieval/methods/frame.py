@@ -150,22 +150,20 @@ class FrameRetriever:
         return score_objects(S, self.columns_, decomposition)
 
     def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
-        from frame_retrieval.retrieval import usable_terms
+        """Rank every object of ``scene`` through :func:`frame_retrieval.retrieval.run_query` (the query path
+        ``frame query`` and the service use), with this variant's scoring rule (:meth:`_score`)."""
+        from frame_retrieval.retrieval import run_query
 
         check_is_fitted(self, "probes_")
         S = self._scores(scene)  # ingestion-time work, not part of the per-query latency
+        text = composition if self.decomposer == "oracle" else query
+        # nothing recognised: run_query gives zeros, so the scene order is kept (documented)
+        run = run_query(scene, self.probes_, text, self.decomposer_, top_k=None, scores=S, score_fn=self._score,
+                        build_answer=False)
         t0 = time.perf_counter()
-        dec = self.decomposer_.decompose(composition if self.decomposer == "oracle" else query)
-        t1 = time.perf_counter()
-        weights, exclusions, _ = usable_terms(self.columns_, dec)
-        if weights or exclusions:
-            scores = self._score(S, dec)
-        else:  # nothing recognised: no evidence to rank by; keep scene order (documented)
-            scores = np.zeros(scene.n_objects)
-        result = RankResult.from_scores(scene.object_ids, scores)
-        t2 = time.perf_counter()
-        result.decompose_ms = (t1 - t0) * 1e3
-        result.score_ms = (t2 - t1) * 1e3
+        result = RankResult.from_scores(scene.object_ids, run.scores)
+        result.decompose_ms = run.decompose_ms
+        result.score_ms = run.rank_ms + (time.perf_counter() - t0) * 1e3
         return result
 
 

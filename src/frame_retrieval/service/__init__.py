@@ -8,7 +8,8 @@ Python::
     from frame_retrieval.service import FrameService  # the same engine without HTTP (numpy only)
     FrameService("world/", "probes/").query("house_000", "a wooden table", top_k=3)
 
-Shell: ``frame serve --memory world/ --probes probes/`` (binds to 127.0.0.1:8000). Endpoints: docs/service.md.
+Shell: ``frame serve --memory world/ --probes probes/`` (binds to 127.0.0.1:8000; any other address needs
+``--token``). Endpoints (versioned under ``/v1``), the web page (``/ui``) and the limits: docs/service.md.
 Importing this package needs neither fastapi nor uvicorn; :func:`create_app` and :func:`serve` import them and
 fail with the install hint when they are missing.
 """
@@ -22,12 +23,24 @@ from typing import TYPE_CHECKING, Any
 from frame_retrieval._deps import install_hint, require
 from frame_retrieval.service.core import (
     BackendUnavailableError,
+    ConflictError,
     FrameService,
+    RateLimitedError,
     RequestFieldError,
     ServiceError,
+    ServiceLimits,
+    UnknownObjectError,
     UnknownSceneError,
 )
-from frame_retrieval.service.server import DEFAULT_HOST, DEFAULT_PORT, exposure_warning, is_loopback
+from frame_retrieval.service.server import (
+    DEFAULT_HOST,
+    DEFAULT_PORT,
+    TOKEN_ENV,
+    TokenRequiredError,
+    check_exposure,
+    exposure_warning,
+    is_loopback,
+)
 
 if TYPE_CHECKING:
     from fastapi import FastAPI
@@ -52,6 +65,9 @@ def create_app(
     llm_config: Mapping[str, Any] | None = None,
     write_caches: bool = False,
     limits: InputLimits | None = None,
+    token: str | None = None,
+    service_limits: ServiceLimits | None = None,
+    refresh_s: float = 0.0,
 ) -> FastAPI:
     """Load the memory and probes once and return the FastAPI app (see :mod:`frame_retrieval.service.app`).
 
@@ -63,6 +79,9 @@ def create_app(
         write_caches: also save the scenes whose cache had to be computed back to the memory (default: RAM only).
         limits: request body size and JSON depth limits (default :meth:`InputLimits.from_env`, i.e. the
             ``FRAME_MAX_BODY_BYTES`` / ``FRAME_MAX_JSON_DEPTH`` variables); kept in ``app.state.input_limits``.
+        token: the bearer token every API request must carry (None: none); kept in ``app.state.token``.
+        service_limits: batch size, objects per write, write body size, LLM rate per client and cache cap.
+        refresh_s: at most this often the memory's version is read to notice other processes' changes (0: always).
 
     Raises:
         ImportError: fastapi/pydantic/uvicorn missing (with the install hint).
@@ -72,7 +91,7 @@ def create_app(
     from frame_retrieval.service.app import create_app as _create_app
 
     return _create_app(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches,
-                       limits=limits)
+                       limits=limits, token=token, service_limits=service_limits, refresh_s=refresh_s)
 
 
 def serve(
@@ -85,6 +104,8 @@ def serve(
     llm_config: Mapping[str, Any] | None = None,
     write_caches: bool = False,
     log_level: str = "info",
+    token: str | None = None,
+    workers: int = 1,
 ) -> None:
     """Serve the HTTP API with uvicorn until interrupted (see :func:`frame_retrieval.service.server.serve`)."""
     require_service_dependencies()
@@ -92,7 +113,7 @@ def serve(
 
     _serve(
         memory_dir, probes_dir, host, port, decomposer,
-        llm_config=llm_config, write_caches=write_caches, log_level=log_level,
+        llm_config=llm_config, write_caches=write_caches, log_level=log_level, token=token, workers=workers,
     )
 
 
@@ -100,11 +121,18 @@ __all__ = [
     "DEFAULT_HOST",
     "DEFAULT_PORT",
     "INSTALL_HINT",
+    "TOKEN_ENV",
     "BackendUnavailableError",
+    "ConflictError",
     "FrameService",
+    "RateLimitedError",
     "RequestFieldError",
     "ServiceError",
+    "ServiceLimits",
+    "TokenRequiredError",
+    "UnknownObjectError",
     "UnknownSceneError",
+    "check_exposure",
     "create_app",
     "exposure_warning",
     "is_loopback",
