@@ -682,7 +682,7 @@ class FrameService:
             except (MemoryFormatError, ValueError) as e:
                 if isinstance(e, ServiceError):
                     raise
-                raise RequestFieldError("body", str(e)) from None
+                raise RequestFieldError([], str(e)) from None
             self.sync(force=True)
         return out
 
