@@ -77,6 +77,7 @@ function drawPlan(ranked) {
   }
   const pad = 1, x0 = Math.min(...xs) - pad, x1 = Math.max(...xs) + pad, y0 = Math.min(...ys) - pad, y1 = Math.max(...ys) + pad;
   plan.setAttribute("viewBox", `${x0} ${-y1} ${x1 - x0} ${y1 - y0}`);  // y up: draw at -y
+  const u = Math.max(x1 - x0, y1 - y0) / 60;  // text sizes follow the scene's extent
   // rooms: the box around each room's objects (the store keeps room ids and types, no outlines)
   const types = new Map(scene.rooms.map((r) => [r.room_id, r.room_type]));
   const byRoom = new Map();
@@ -87,7 +88,7 @@ function drawPlan(ranked) {
     const ry0 = Math.min(...objs.map((o) => o.center[1] - o.size[1] / 2)) - 0.3;
     const ry1 = Math.max(...objs.map((o) => o.center[1] + o.size[1] / 2)) + 0.3;
     plan.append(svg("rect", { class: "room", x: rx0, y: -ry1, width: rx1 - rx0, height: ry1 - ry0, "data-room-id": room }));
-    const label = svg("text", { class: "room-label", x: rx0 + 0.2, y: -ry1 + 1.8 });
+    const label = svg("text", { class: "room-label", x: rx0 + 0.4 * u, y: -ry1 + 1.6 * u, "font-size": 1.4 * u });
     label.textContent = types.get(room) || room;
     plan.append(label);
   }
@@ -108,7 +109,8 @@ function drawPlan(ranked) {
   hits.sort((a, b) => b[2] - a[2]);  // highlighted boxes last (the best on top), so they are drawn over the rest
   for (const [box, o, r] of hits) {
     plan.append(box);
-    const t = svg("text", { class: "rank-label", x: o.center[0] - 0.3, y: -o.center[1] + 0.5 });
+    const t = svg("text", { class: "rank-label", x: o.center[0], y: -o.center[1], "font-size": 1.3 * u,
+                            "text-anchor": "middle", "dominant-baseline": "central" });
     t.textContent = String(r);
     plan.append(t);
   }
