@@ -106,8 +106,15 @@ def usable_terms(
     return weights, exclusions, dropped
 
 
-def score_objects(S: np.ndarray, columns: Sequence[str], decomposition: DecompositionLike) -> np.ndarray:
+def score_objects(
+    S: np.ndarray,
+    columns: Sequence[str],
+    decomposition: DecompositionLike,
+    terms: tuple[dict[str, float], dict[str, float], list[str]] | None = None,
+) -> np.ndarray:
     """score(o, q) for every object: ``[n_objects]`` float64.
+
+    ``terms``: :func:`usable_terms` of ``columns`` and ``decomposition`` when the caller has them already.
 
     Args:
         S: ``[n_objects, len(columns)]`` probe scores in [0, 1].
@@ -120,7 +127,7 @@ def score_objects(S: np.ndarray, columns: Sequence[str], decomposition: Decompos
     S = np.asarray(S)
     if S.ndim != 2 or S.shape[1] != len(columns):
         raise ValueError(f"S must be [n_objects, {len(columns)}] (one column per attribute); got shape {S.shape}.")
-    weights, exclusions, _ = usable_terms(columns, decomposition)
+    weights, exclusions, _ = terms if terms is not None else usable_terms(columns, decomposition)
     if not weights and not exclusions:
         raise ValueError("The decomposition has no attribute with a probe and a positive weight; nothing to score.")
     col = {a: j for j, a in enumerate(columns)}
@@ -210,13 +217,15 @@ def answer_from_scores(
     top_k: int | None = None,
     scene_id: str | None = None,
     scores: np.ndarray | None = None,
+    terms: tuple[dict[str, float], dict[str, float], list[str]] | None = None,
 ) -> Answer:
     """Rank objects from a score matrix ``S`` ``[n_objects, len(columns)]`` and build an :class:`Answer` with evidence.
 
-    ``scores``: the ``[n_objects]`` scores when already computed (default :func:`score_objects` of ``S``)."""
+    ``scores``: the ``[n_objects]`` scores when already computed (default :func:`score_objects` of ``S``);
+    ``terms``: :func:`usable_terms` of ``columns`` and ``decomposition`` when already computed."""
     if top_k is not None and top_k < 1:
         raise ValueError(f"top_k must be a positive integer or None; got {top_k!r}.")
-    weights, exclusions, dropped = usable_terms(columns, decomposition)
+    weights, exclusions, dropped = terms if terms is not None else usable_terms(columns, decomposition)
     notes = []
     if dropped:
         notes.append(f"no probe for {', '.join(dropped)} (dropped)")
@@ -227,7 +236,7 @@ def answer_from_scores(
         notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
         return Answer(ranked=[], dropped=dropped, note="; ".join(notes), scene_id=scene_id)
     if scores is None:
-        scores = score_objects(S, columns, decomposition)
+        scores = score_objects(S, columns, decomposition, terms=(weights, exclusions, dropped))
     order = rank(scores, top_k)
     col = {a: j for j, a in enumerate(columns)}
     used = list(weights) + [a for a in exclusions if a not in weights]
@@ -407,6 +416,7 @@ def run_query(
     score_fn: Callable[[np.ndarray, Any], np.ndarray] | None = None,
     build_answer: bool = True,
     decomposition: Any = None,
+    object_ids: Sequence[str] | None = None,
 ) -> QueryRun:
     """THE query path of FRAME: decompose ``text``, read the scene's evidence, score and rank its objects.
 
@@ -427,6 +437,7 @@ def run_query(
             :func:`score_objects` (the rule variants of :mod:`frame_retrieval.methods.frame_rules` pass their own).
         build_answer: False skips building the :class:`Answer` (the benchmark needs only ``scores``).
         decomposition: an already decomposed query (then ``text`` is only carried; ``decompose_ms`` is 0).
+        object_ids: ``scene.object_ids`` when the caller holds them (the service does).
 
     Returns:
         a :class:`QueryRun`.
@@ -438,22 +449,25 @@ def run_query(
     t0 = time.perf_counter()
     dec = decomposition if decomposition is not None else decomposer.decompose(text)
     t1 = time.perf_counter()
-    weights, exclusions, _ = usable_terms(probes.attributes, dec)
+    terms = usable_terms(probes.attributes, dec)
+    weights, exclusions, _ = terms
     if lazy:
         cols = list(weights) + [a for a in exclusions if a not in weights]
         S = lazy_scores(scene, probes, cols)
+        terms = usable_terms(cols, dec)
     else:
-        cols = list(probes.attributes)
+        cols = probes.attributes
         S = scores if scores is not None else ensure_cache(scene, probes)
     if weights or exclusions:
-        per_object = (score_fn or (lambda m, d: score_objects(m, cols, d)))(S, dec)
+        per_object = score_fn(S, dec) if score_fn is not None else score_objects(S, cols, dec, terms=terms)
     else:
         per_object = np.zeros(scene.n_objects)
     answer = None
     if build_answer:
         answer = carry_note(
-            answer_from_scores(S, cols, scene.object_ids, dec, top_k=top_k, scene_id=scene.scene_id,
-                               scores=per_object if weights or exclusions else None),
+            answer_from_scores(S, cols, object_ids if object_ids is not None else scene.object_ids, dec,
+                               top_k=top_k, scene_id=scene.scene_id,
+                               scores=per_object if weights or exclusions else None, terms=terms),
             dec,
         )
     t2 = time.perf_counter()

@@ -566,6 +566,22 @@ class FastQuery:
 
 
 # --------------------------------------------------------------------------------------------------- the app
+class FrameApp(FastAPI):
+    """FastAPI with the token check and the fast query path in front of everything FastAPI does per request
+    (its middleware stack, telemetry hooks): ``TokenGuard(FastQuery(FastAPI))``."""
+
+    _front: Any = None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if self._front is None or scope["type"] != "http":
+            await super().__call__(scope, receive, send)
+            return
+        await self._front(scope, receive, send)
+
+    async def _fastapi(self, scope: Scope, receive: Receive, send: Send) -> None:
+        await super().__call__(scope, receive, send)
+
+
 class ORJSONResponse(JSONResponse):
     """A JSON response rendered with orjson (the standard library without it)."""
 
@@ -592,7 +608,7 @@ def build_app(
     """
     from frame_retrieval import __version__
 
-    app = FastAPI(
+    app = FrameApp(
         title="FRAME retrieval service",
         version=__version__,
         description=(
@@ -618,8 +634,8 @@ def build_app(
         return None
 
     app.add_middleware(BodyGuard, limits=lambda: app.state.input_limits, write_cap=write_cap)
-    app.add_middleware(FastQuery, service=lambda: app.state.service, limits=lambda: app.state.input_limits)
-    app.add_middleware(TokenGuard, token=lambda: app.state.token)
+    app._front = TokenGuard(FastQuery(app._fastapi, service=lambda: app.state.service,
+                                      limits=lambda: app.state.input_limits), token=lambda: app.state.token)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
     @app.exception_handler(ServiceError)

@@ -241,6 +241,7 @@ class SceneState:
     version: int
     origin: str  # "disk" (a valid stored cache) or "computed" (in RAM)
     plan: dict[str, Any] | None = None
+    ids: list[str] | None = None  # scene.object_ids, kept (the scene is not changed in place)
 
 
 def _need_arrays(input_kind: str) -> tuple[str, ...]:
@@ -332,7 +333,7 @@ class FrameService:
             name = cache_name(self.probes)
             self.store.update_cache(scene.scene_id, name, scene.meta["caches"][name], S)  # type: ignore[union-attr]
             version = self.store.scene_version(scene.scene_id)  # type: ignore[union-attr]
-        return SceneState(scene=scene, S=S, version=version, origin=origin)
+        return SceneState(scene=scene, S=S, version=version, origin=origin, ids=scene.object_ids)
 
     def _load_all(self, progress: bool) -> None:
         from frame_retrieval.memory.db import DbStore
@@ -589,7 +590,8 @@ class FrameService:
         self.sync()
         st = self.state(scene_id)
         decomposition = self.decompose(query, backend)
-        return run_query(st.scene, self.probes, query, None, top_k=top_k, scores=st.S, decomposition=decomposition)
+        return run_query(st.scene, self.probes, query, None, top_k=top_k, scores=st.S, decomposition=decomposition,
+                         object_ids=st.ids)
 
     def answer(self, scene_id: str, query: str, top_k: int | None = 5, backend: str | None = None) -> tuple[Any, Any]:
         """(answer, decomposition): the same answer as ``frame query`` (:func:`frame_retrieval.retrieval.run_query`)."""
@@ -643,7 +645,7 @@ class FrameService:
                 raise RequestFieldError("scene_ids", "scene_ids names no scene; leave it out to search every scene.")
             chosen = [self.state(sid) for sid in ids]
         decomposition = self.decompose(query, backend)
-        parts = [(st.scene.scene_id, st.scene.object_ids, st.S) for st in chosen]
+        parts = [(st.scene.scene_id, st.ids or st.scene.object_ids, st.S) for st in chosen]
         answer = search_scores(parts, self.probes.attributes, decomposition, top_k=top_k)
         answer = replace(answer, note=carried_note(answer.note, bool(answer.hits), decomposition))
         out = answer.to_json()
