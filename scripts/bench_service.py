@@ -181,6 +181,19 @@ def run_wrk(url: str, bodies: list[bytes], clients: int, duration: float, token:
             "errors": errors, "raw": out}
 
 
+def _group_cpu_s(pgid: int) -> float:
+    """CPU seconds (user + system) used so far by the processes of group ``pgid`` (the server and its workers)."""
+    total = 0
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid:  # field 5 of stat: the process group
+            total += int(fields[11]) + int(fields[12])  # utime, stime (fields 14 and 15)
+    return total / os.sysconf("SC_CLK_TCK")
+
+
 def _start_server(args: argparse.Namespace) -> subprocess.Popen[bytes]:
     port = _loopback(args.url)[1]
     cmd = [sys.executable, "-m", "frame_retrieval.cli.main", "serve", "--memory", args.memory, "--probes", args.probes,
@@ -222,27 +235,33 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= args.clients <= 1024 or not 0 < args.duration <= 600 or not 1 <= args.requests <= 10_000_000:
         raise SystemExit("Error: --clients 1..1024, --duration 0..600 s, --requests 1..10,000,000.")
     _loopback(args.url)
+    load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else None
     proc = _start_server(args) if args.memory else None
     try:
         bodies = _bodies(args.url, args.token, args.top_k)
         if args.warmup > 0:
             run_python(args.url, bodies, min(args.clients, 4), args.requests, args.warmup, args.token)
+        cpu0 = _group_cpu_s(proc.pid) if proc is not None else None
         if args.tool == "wrk":
             res = run_wrk(args.url, bodies, args.clients, args.duration, args.token, args.threads)
         else:
             res = run_python(args.url, bodies, args.clients, args.requests, args.duration, args.token)
+        if proc is not None and cpu0 is not None and res["requests"]:
+            res["server_cpu_ms_per_request"] = round((_group_cpu_s(proc.pid) - cpu0) * 1e3 / res["requests"], 3)
     finally:
         if proc is not None:
             os.killpg(proc.pid, signal.SIGTERM)
             proc.wait(30)
     res["n_bodies"] = len(bodies)
-    res["load_before"] = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else None
+    res["load_before"] = load
     if args.json:
         print(json.dumps({k: v for k, v in res.items() if k != "raw"}))
     else:
         print(f"{res['tool']}: {res['clients']} clients, {res['requests']} requests in {res['seconds']} s: "
               f"{res['throughput_rps']:,.0f} queries/s, p50 {res['p50_ms']} ms, p99 {res['p99_ms']} ms, "
-              f"errors {res['errors']} ({len(bodies)} distinct bodies)")
+              f"errors {res['errors']} ({len(bodies)} distinct bodies)"
+              + (f"; server CPU {res['server_cpu_ms_per_request']} ms per request"
+                 if "server_cpu_ms_per_request" in res else "") + f"; load average before {res['load_before']}")
     return 0 if res["errors"] == 0 else 1
 
 
