@@ -377,3 +377,44 @@ def test_service_limits_are_validated() -> None:
         ServiceLimits(max_batch=0)
     with pytest.raises(ValueError, match="llm_per_minute"):
         ServiceLimits(llm_per_minute=float("nan"))
+
+
+# ------------------------------------------------------------------------------------------------ one query path
+def test_frame_method_ranks_through_run_query(memory: str, probes_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import frame_retrieval.retrieval as retrieval
+    from frame_retrieval.methods.frame import FrameRetriever
+    from frame_retrieval.queries import get_decomposer
+
+    probes = ProbeSet.load(probes_dir)
+    method = FrameRetriever("vis")
+    method.probes_, method.decomposer_, method.columns_ = probes, get_decomposer("lexicon"), list(probes.attributes)
+    method._scene_cache = {}
+    calls: list[str] = []
+    real = retrieval.run_query
+    monkeypatch.setattr(retrieval, "run_query", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
+    scene = _stored(memory, "house_000")
+    result = method.rank(scene, "a wooden table, preferably not metal", "wood_table")
+    assert calls == ["a wooden table, preferably not metal"]
+    c = _client(memory, probes_dir)
+    assert result.object_ids == _rank(c, "house_000", "a wooden table, preferably not metal")
+
+
+def test_workers_start_processes_that_build_the_app_from_settings(
+    memory: str, probes_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import uvicorn
+
+    from frame_retrieval.service import server
+
+    seen: dict[str, Any] = {}
+    monkeypatch.setenv(server.SETTINGS_ENV, "")  # restored after the test
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(app=app, **kw))
+    settings = {"memory": memory, "probes": str(probes_dir), "token": "t0k", "refresh_s": 0.5,
+                "service_limits": {"max_batch": 7}}
+    server.serve_settings(settings, host="127.0.0.1", port=8123, workers=3)
+    assert seen["app"] == "frame_retrieval.service.server:worker_app" and seen["factory"] is True
+    assert seen["workers"] == 3 and seen["host"] == "127.0.0.1"
+    app = server.worker_app()  # what each worker process runs: the settings come through the environment
+    assert app.state.token == "t0k" and app.state.service.limits.max_batch == 7 and app.state.service.refresh_s == 0.5
+    with pytest.raises(server.TokenRequiredError, match="--token"):
+        server.serve_settings({**settings, "token": None}, host="0.0.0.0", workers=2)

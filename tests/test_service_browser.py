@@ -142,5 +142,11 @@ def test_page_runs_a_query_and_highlights_the_answer(live: tuple[str, Any]) -> N
         out.mkdir(parents=True, exist_ok=True)
         shot = out / "service-page.png"
         assert driver.save_screenshot(str(shot)) and shot.stat().st_size > 10_000
+        # the API docs render from the package's own Swagger UI (no network: nothing else could load)
+        driver.get(url + "/docs")
+        title = WebDriverWait(driver, 30).until(ec.presence_of_element_located((By.CSS_SELECTOR, ".swagger-ui .info .title")))
+        assert "FRAME retrieval service" in title.text
+        wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".opblock")) >= 16)
+        assert driver.save_screenshot(str(out / "service-docs.png"))
     finally:
         driver.quit()

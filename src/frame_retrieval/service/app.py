@@ -615,7 +615,7 @@ def build_app(
             "Rank the objects of a scene memory for a natural-language query with FRAME "
             "(factored retrieval via attribute readouts): score(o, q) = Σ_a w_a s_a(o) / Σ_a w_a. "
             "Write scenes and objects (one transaction each); query one scene, a batch, or every scene. "
-            "With a token set, send 'Authorization: Bearer <token>' (the Authorize button below)."
+            "With a token set, send 'Authorization: Bearer TOKEN' (here: the Authorize button)."
         ),
         docs_url=None,
         redoc_url=None,
@@ -762,6 +762,20 @@ def build_app(
 
     app.include_router(r, prefix=API)
     app.include_router(r, include_in_schema=False)  # the unversioned paths of the first release
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            from fastapi.openapi.utils import get_openapi
+
+            doc = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+            doc.setdefault("components", {}).setdefault("securitySchemes", {})["bearer"] = {
+                "type": "http", "scheme": "bearer",
+                "description": "The token of frame serve --token (FRAME_SERVICE_TOKEN); none when it has none."}
+            doc["security"] = [{"bearer": []}, {}]  # required only when the service has a token
+            app.openapi_schema = doc
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
     return app
 
 

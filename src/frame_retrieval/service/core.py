@@ -363,7 +363,8 @@ class FrameService:
 
     def sync(self, force: bool = False) -> None:
         """Notice changes other processes made to a database memory: when the memory's version moved, reload the
-        scenes whose version moved and forget the removed ones (at most every ``refresh_s`` seconds)."""
+        scenes whose version moved and forget the removed ones (at most every ``refresh_s`` seconds; skipped while
+        this service's own write holds the store, which syncs when it commits)."""
         from frame_retrieval.memory.db import DbStore
 
         store = self.store
@@ -372,24 +373,34 @@ class FrameService:
         now = time.monotonic()
         if not force and self.refresh_s and now - self._checked_at < self.refresh_s:
             return
-        with self._lock:
-            version = store.version()
-            self._checked_at = now
-            if version == self._seen_version:
-                return
-            states: dict[str, SceneState] = {}
-            for sid, scene_version in store.scene_versions():
-                held = self._states.get(sid)
-                if held is None or held.version != scene_version:
-                    try:
-                        scene, scene_version = store.load_with_version(sid)
-                    except KeyError:  # removed meanwhile: the next sync lists the memory again
-                        continue
-                    held = self._prepare(scene, scene_version, write=True)
-                    self.reloads += 1
-                states[sid] = held
-            self._states = states
-            self._seen_version = version
+        # a write of this service in progress (another thread) syncs when it commits: answer from the state held now
+        # instead of waiting for it (a query never waits for a write)
+        if not self._lock.acquire(blocking=force):
+            return
+        try:
+            self._sync(store, now)
+        finally:
+            self._lock.release()
+
+    def _sync(self, store: Any, now: float) -> None:
+        """:meth:`sync`'s work, with the lock held."""
+        version = store.version()
+        self._checked_at = now
+        if version == self._seen_version:
+            return
+        states: dict[str, SceneState] = {}
+        for sid, scene_version in store.scene_versions():
+            held = self._states.get(sid)
+            if held is None or held.version != scene_version:
+                try:
+                    scene, scene_version = store.load_with_version(sid)
+                except KeyError:  # removed meanwhile: the next sync lists the memory again
+                    continue
+                held = self._prepare(scene, scene_version, write=True)
+                self.reloads += 1
+            states[sid] = held
+        self._states = states
+        self._seen_version = version
 
     @property
     def scenes(self) -> dict[str, Scene]:
