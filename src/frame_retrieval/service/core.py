@@ -746,7 +746,9 @@ class FrameService:
                 raise RequestFieldError([loc, 0, "embeddings", name], f"Embedding {name!r} has dimension {d}; this "
                                         f"scene's {name!r} embeddings have {dims[name]}.")
             try:
-                block = np.array([obj["embeddings"][name] for obj in objects], dtype=np.float32).reshape(len(objects), d)
+                with np.errstate(over="ignore"):  # beyond float32: inf, refused just below
+                    block = np.array([obj["embeddings"][name] for obj in objects], dtype=np.float64).astype(
+                        np.float32).reshape(len(objects), d)
             except (TypeError, ValueError, OverflowError):
                 raise RequestFieldError([loc, 0, "embeddings", name], f"Embedding {name!r} must be a list of numbers.") \
                     from None
