@@ -345,6 +345,10 @@ def test_llm_requests_are_rate_limited_per_client(memory: str, probes_dir: Path)
     assert r.json()["retry_after_s"] > 0 and fake.calls == 2
     r = c.post("/v1/decompose", json={"query": "a table", "backend": "llm"})
     assert r.status_code == 429
+    # a batch costs one per LLM query; more than a burst is refused outright
+    items = [body] * 3
+    r = c.post("/v1/query/batch", json={"queries": items})
+    assert r.status_code == 429 and "at most 2 at once" in r.json()["detail"]
     # lexicon requests are not limited
     assert all(c.post("/v1/query", json={**body, "backend": "lexicon"}).status_code == 200 for _ in range(5))
 

@@ -725,8 +725,9 @@ def build_app(
         return service.remove_objects(scene_id, body.object_ids)
 
     async def _maybe_llm(request: Request, backends: list[str | None], fn: Callable[[], Any]) -> Any:
-        if any(service.uses_llm(b) for b in backends):
-            service.check_rate(_client(request))
+        cost = sum(1 for b in backends if service.uses_llm(b))
+        if cost:
+            service.check_rate(_client(request), cost)
             return await run_in_threadpool(fn)  # a network call: off the event loop
         return fn()
 

@@ -184,17 +184,18 @@ class RateLimiter:
         self._buckets: OrderedDict[str, tuple[float, float]] = OrderedDict()
         self._lock = threading.Lock()
 
-    def take(self, client: str) -> float:
-        """Spend one request of ``client``: 0.0 when allowed, else the seconds until one is available."""
+    def take(self, client: str, cost: int = 1) -> float:
+        """Spend ``cost`` requests of ``client``: 0.0 when allowed, else the seconds until they are available
+        (infinite when ``cost`` exceeds the burst)."""
         now = self.clock()
         with self._lock:
             tokens, last = self._buckets.pop(client, (self.burst, now))
             tokens = min(self.burst, tokens + (now - last) * self.rate)
             wait = 0.0
-            if tokens >= 1.0:
-                tokens -= 1.0
+            if tokens >= cost:
+                tokens -= cost
             else:
-                wait = (1.0 - tokens) / self.rate
+                wait = (cost - tokens) / self.rate if cost <= self.burst else math.inf
             self._buckets[client] = (tokens, now)
             while len(self._buckets) > self.max_clients:
                 self._buckets.popitem(last=False)
@@ -465,9 +466,14 @@ class FrameService:
         """Whether a request with ``backend`` goes to the LLM (and so counts against the client's rate)."""
         return (backend if backend is not None else self.default_backend) == "llm"
 
-    def check_rate(self, client: str) -> None:
-        """Spend one LLM-backed request of ``client``; :class:`RateLimitedError` (429) when over the limit."""
-        wait = self.rate_limiter.take(client)
+    def check_rate(self, client: str, cost: int = 1) -> None:
+        """Spend ``cost`` LLM-backed requests of ``client`` (a batch costs one per LLM query);
+        :class:`RateLimitedError` (429) when over the limit."""
+        wait = self.rate_limiter.take(client, cost)
+        if math.isinf(wait):
+            raise RateLimitedError(
+                f"This request asks for {cost} LLM decompositions; one client may send at most "
+                f"{self.limits.llm_burst} at once. Split the batch, or use backend 'lexicon'.", 60.0)
         if wait > 0:
             raise RateLimitedError(
                 f"Too many LLM-backed requests from {client}: the limit is {self.limits.llm_per_minute:g} per minute "
