@@ -214,6 +214,18 @@ def test_service_follows_other_writers(memory: str, probes_dir: Path) -> None:
     assert c.post("/v1/query", json={"scene_id": "house_000", "query": "a table"}).status_code == 404
 
 
+def test_two_workers_see_each_others_writes(memory: str, probes_dir: Path) -> None:
+    a, b = _client(memory, probes_dir), _client(memory, probes_dir)  # two workers: two services, one memory
+    assert a.post("/v1/scenes/house_001/objects", json={"objects": [_obj("from_a", 4)]}).status_code == 200
+    assert "from_a" in _rank(b, "house_001")
+    assert b.post("/v1/scenes/house_001/objects", json={"objects": [_obj("from_b", 5)]}).status_code == 200
+    r = a.post("/v1/scenes/house_001/objects", json={"objects": [_obj("from_b", 6)]})  # a has followed b: the id is taken
+    assert r.status_code == 422 and "from_b" in r.json()["detail"][0]["msg"]
+    assert {"from_a", "from_b"} <= set(_rank(a, "house_001"))
+    stored = _stored(memory, "house_001")
+    assert cache_status(stored, ProbeSet.load(probes_dir)) == "valid" and stored.n_objects == 6
+
+
 def test_write_caches_stores_computed_cache(memory: str, probes_dir: Path) -> None:
     probes = ProbeSet.load(probes_dir)
     assert cache_status(_stored(memory, "house_001"), probes) == "missing"

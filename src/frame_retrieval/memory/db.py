@@ -1146,8 +1146,9 @@ class DbStore:
             rows: array name -> ``[len(update) + len(add), d]`` float32 rows, those of ``update`` first. When adding,
                 every array of the scene needs rows (:meth:`Scene.add_objects`); an array not named keeps the updated
                 objects' rows.
-            caches: cache name -> the new ``meta["caches"][name]`` entry, written with the change (its
-                ``object_ids`` must then list the scene's objects after the change).
+            caches: cache name -> the new ``meta["caches"][name]`` entry, written with the change; its
+                ``object_ids`` is set here to the scene's objects after the change (read in this transaction, so
+                a concurrent writer's objects are counted).
             drop_arrays: array names to remove first (their meta entry under ``caches`` too).
 
         Returns:
@@ -1206,7 +1207,7 @@ class DbStore:
                 scene.add_objects(add, {name: block[n_upd:] for name, block in rows.items()})
             if caches:
                 info = dict(scene.meta.get(CACHE_META_KEY) or {})
-                info.update({k: dict(v) for k, v in caches.items()})
+                info.update({k: {**dict(v), "object_ids": scene.object_ids} for k, v in caches.items()})
                 scene.meta = {**scene.meta, CACHE_META_KEY: info}
             self._restamp(cur, scene, version)  # validates the whole scene before any object row is written
             doc, _, _, arrays = _prepare(scene, f"scene {scene_id!r} (saving to {self.location})")

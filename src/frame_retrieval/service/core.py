@@ -869,9 +869,10 @@ class FrameService:
         out: Scene = stored
         return out
 
-    def _info(self, name: str, ids: list[str]) -> dict[str, Any]:
+    def _info(self, name: str) -> dict[str, Any]:
+        """The cache's meta entry (``DbStore.change_objects`` fills in ``object_ids`` inside its transaction)."""
         return {"attributes": list(self.probes.attributes), "input": self.probes.input_kind,
-                "probes_hash": self.probes.hash, "object_ids": ids}
+                "probes_hash": self.probes.hash}
 
     def add_objects(self, scene_id: str, objects: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         """``POST /v1/scenes/{id}/objects``: append objects (embeddings checked; their score rows computed and
@@ -898,7 +899,7 @@ class FrameService:
             name, others = self._cache_plan(scene)
             rows_all = {**rows, name: scores}
             store.change_objects(scene_id, add=nodes, rows=rows_all, drop_arrays=others,
-                                 caches={name: self._info(name, scene.object_ids + ids)})
+                                 caches={name: self._info(name)})
 
         return self._changed(scene_id, write)
 
@@ -925,7 +926,7 @@ class FrameService:
             if rows:
                 block[name] = self._probe_rows([node], rows)
             store.change_objects(scene_id, update=[node], rows=block, drop_arrays=others if rows else [],
-                                 caches={name: self._info(name, scene.object_ids)})
+                                 caches={name: self._info(name)})
 
         return self._changed(scene_id, write)
 
@@ -942,13 +943,10 @@ class FrameService:
         if unknown:
             raise UnknownObjectError(f"Scene {scene_id!r} has no object(s) {unknown}; nothing was removed. GET "
                                      f"/v1/scenes/{scene_id} lists its objects.", scene_id, unknown)
-        drop = set(object_ids)
 
         def write(store: Any) -> None:
             scene = self._ensure_stored_cache(store, held)
             name, _ = self._cache_plan(scene)
-            kept = [o for o in scene.object_ids if o not in drop]
-            store.change_objects(scene_id, remove=list(dict.fromkeys(object_ids)),
-                                 caches={name: self._info(name, kept)})
+            store.change_objects(scene_id, remove=list(dict.fromkeys(object_ids)), caches={name: self._info(name)})
 
         return self._changed(scene_id, write)
