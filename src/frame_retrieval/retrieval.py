@@ -11,6 +11,7 @@ selects the k best by partial selection (``argpartition``) and sorts only those 
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -106,6 +107,12 @@ def usable_terms(
     return weights, exclusions, dropped
 
 
+@functools.lru_cache(maxsize=64)
+def _column_index(columns: tuple[str, ...]) -> dict[str, int]:
+    """attribute -> column of a score matrix with these columns (kept: a service asks it per query)."""
+    return {a: j for j, a in enumerate(columns)}
+
+
 def score_objects(
     S: np.ndarray,
     columns: Sequence[str],
@@ -130,7 +137,7 @@ def score_objects(
     weights, exclusions, _ = terms if terms is not None else usable_terms(columns, decomposition)
     if not weights and not exclusions:
         raise ValueError("The decomposition has no attribute with a probe and a positive weight; nothing to score.")
-    col = {a: j for j, a in enumerate(columns)}
+    col = _column_index(tuple(columns))
     num = np.zeros(S.shape[0], dtype=np.float64)
     den = 0.0
     if weights:
@@ -238,17 +245,15 @@ def answer_from_scores(
     if scores is None:
         scores = score_objects(S, columns, decomposition, terms=(weights, exclusions, dropped))
     order = rank(scores, top_k)
-    col = {a: j for j, a in enumerate(columns)}
+    col = _column_index(tuple(columns))
     used = list(weights) + [a for a in exclusions if a not in weights]
     used_idx = [col[a] for a in used]
+    rows = order.tolist()
+    # one fancy index and one tolist() instead of a numpy scalar per value (the same Python floats)
+    values = np.asarray(S)[order][:, used_idx].tolist() if rows else []
     ranked = [
-        RankedObject(
-            object_id=object_ids[i],
-            row=int(i),
-            score=float(scores[i]),
-            evidence={a: float(S[i, j]) for a, j in zip(used, used_idx, strict=True)},
-        )
-        for i in order
+        RankedObject(object_id=object_ids[i], row=i, score=sc, evidence=dict(zip(used, ev, strict=True)))
+        for i, sc, ev in zip(rows, np.asarray(scores)[order].tolist(), values, strict=True)
     ]
     return Answer(
         ranked=ranked, weights=weights, exclusions=exclusions, dropped=dropped, note="; ".join(notes), scene_id=scene_id
