@@ -214,6 +214,18 @@ def test_service_follows_other_writers(memory: str, probes_dir: Path) -> None:
     assert c.post("/v1/query", json={"scene_id": "house_000", "query": "a table"}).status_code == 404
 
 
+def test_refresh_s_spaces_the_version_checks(memory: str, probes_dir: Path) -> None:
+    app = create_app(memory, probes_dir, refresh_s=3600)
+    c = TestClient(app)
+    store = open_store(memory)
+    assert isinstance(store, DbStore)
+    store.save(_scene("house_009", 2, 3))
+    store.close()
+    assert "house_009" not in {s["scene_id"] for s in c.get("/v1/scenes").json()["scenes"]}  # not checked yet
+    app.state.service.sync(force=True)
+    assert "house_009" in {s["scene_id"] for s in c.get("/v1/scenes").json()["scenes"]}
+
+
 def test_two_workers_see_each_others_writes(memory: str, probes_dir: Path) -> None:
     a, b = _client(memory, probes_dir), _client(memory, probes_dir)  # two workers: two services, one memory
     assert a.post("/v1/scenes/house_001/objects", json={"objects": [_obj("from_a", 4)]}).status_code == 200
