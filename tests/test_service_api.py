@@ -320,6 +320,15 @@ def test_token_is_required_for_every_api_request(memory: str, probes_dir: Path) 
         assert c.get(path).status_code == 200, path
 
 
+def test_unknown_paths_and_methods_say_where_the_api_is(memory: str, probes_dir: Path) -> None:
+    c = _client(memory, probes_dir)
+    r = c.get("/v2/query")
+    assert r.status_code == 404 and "under /v1" in r.json()["detail"] and "/docs" in r.json()["detail"]
+    r = c.patch("/v1/scenes/house_000", json={})
+    assert r.status_code == 405 and "PATCH /v1/scenes/house_000 is not allowed" in r.json()["detail"]
+    assert "POST /v1/query" in c.get("/").json()["endpoints"]
+
+
 def test_docs_work_offline(memory: str, probes_dir: Path) -> None:
     c = _client(memory, probes_dir)
     html = c.get("/docs").text

@@ -35,6 +35,7 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from frame_retrieval.limits import InputLimits, describe_unicode_error, first_lone_surrogate, json_depth
 from frame_retrieval.service.core import FrameService, ServiceError, ServiceLimits
@@ -644,6 +645,16 @@ def build_app(
             logger.warning("%s %s: %s", request.method, request.url.path, exc.message)
         headers = {"Retry-After": str(max(1, round(getattr(exc, "retry_after_s", 1))))} if exc.status == 429 else None
         return ORJSONResponse(status_code=exc.status, content=exc.body(), headers=headers)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        detail: Any = exc.detail
+        where = f"{request.method} {request.url.path}"
+        if exc.status_code == 404 and detail == "Not Found":
+            detail = f"There is no endpoint {where}. The API is under {API}: GET / lists the endpoints, /docs documents them."
+        elif exc.status_code == 405:
+            detail = f"{where} is not allowed (the path exists with other methods). GET / lists the endpoints, /docs documents them."
+        return ORJSONResponse(status_code=exc.status_code, content={"detail": detail}, headers=exc.headers)
 
     # pages ---------------------------------------------------------------------------------------------------
     @app.get("/", include_in_schema=False)
