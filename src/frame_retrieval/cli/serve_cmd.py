@@ -21,7 +21,7 @@ def serve(
     ),
     probes: Path = typer.Option(..., "--probes", help="Probe directory (from `frame probes train`)."),
     host: str = typer.Option(
-        DEFAULT_HOST, "--host", help="Address to bind. Default: this machine only; 0.0.0.0 exposes it to the network."
+        DEFAULT_HOST, "--host", help="Address to bind. Default: this machine only; 0.0.0.0 exposes it to the network (needs --token)."
     ),
     port: int = typer.Option(DEFAULT_PORT, "--port", help="TCP port."),
     backend: str = typer.Option("lexicon", "--backend", help="Default decomposer: lexicon | llm | oracle."),
