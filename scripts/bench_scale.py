@@ -15,9 +15,9 @@ Per size it prints, measured in this process (median of ``--repeat`` runs after 
   equal (rows and float64 scores) before timing.
 - **cross-scene search** over a memory of ``n / --per-scene`` scenes on SQLite and PostgreSQL: the stored score
   caches read in one snapshot (``DbStore.read_scores``) and ranked in-process (``frame_retrieval.search``), and the
-  part of it that is reading; on PostgreSQL also the same top-5 ranked **in SQL** over a table with one ``real``
-  column per attribute (``ORDER BY`` the weighted sum ``LIMIT 5``), for the question whether SQL ranking is worth
-  a second cache layout (up to ``--sql-max`` objects).
+  part of it that is reading; on PostgreSQL also what ``frame search`` does there, the top 5 ranked **in SQL**
+  over the stored ``real[]`` score rows (``search.search_in_sql``, checked equal to the in-process answer), and,
+  for comparison, over a table with one ``real`` column per attribute (up to ``--sql-max`` objects).
 - **ingestion** objects/s: the memory created with its scenes in one transaction (objects, an 8-d embedding and the
   47-column score cache per object) into each engine.
 
@@ -45,7 +45,7 @@ from frame_retrieval.probes.cache import compute_cache
 from frame_retrieval.probes.model import ProbeSet
 from frame_retrieval.queries.base import get_decomposer
 from frame_retrieval.retrieval import answer_from_scores, rank, score_objects, usable_terms
-from frame_retrieval.search import memory_scores, search_scores
+from frame_retrieval.search import memory_scores, search_in_sql, search_scores
 from frame_retrieval.vocab import ATTRIBUTES
 
 QUERY = "a wooden chair with a soft seat, not metal"
@@ -142,9 +142,14 @@ def database(loc: str, scenes: list[Scene], probes: ProbeSet, repeat: int) -> di
             lambda: search_scores(memory_scores(store, probes)[0], probes.attributes, dec, top_k=5), repeat)
         read_ms = _median_ms(lambda: memory_scores(store, probes), repeat)
         assert want.hits
+        sql_ms = None
+        if store.engine == "postgresql":  # what `frame search` does on PostgreSQL: the top 5 ranked in the server
+            got = search_in_sql(store, probes, dec, 5)
+            assert [h.to_json() for h in got.hits] == [h.to_json() for h in want.hits] and not got.computed
+            sql_ms = _median_ms(lambda: search_in_sql(store, probes, dec, 5), repeat)
     finally:
         store.close()
-    return {"ingest_obj_s": n / ingest_s, "search_ms": search_ms, "read_ms": read_ms}
+    return {"ingest_obj_s": n / ingest_s, "search_ms": search_ms, "read_ms": read_ms, "sql_ms": sql_ms}
 
 
 def sql_rank(base: str, scenes: list[Scene], probes: ProbeSet, repeat: int) -> float:
@@ -196,9 +201,9 @@ def main() -> None:
         print(f"PostgreSQL parts skipped: {why}")
     print(f"query: {QUERY!r}; numpy {np.__version__}; times in ms, median of {args.repeat}")
     print("| objects | top-5 row-major | floor row-major | top-5 col-major | floor col-major | ratio col-major "
-          "| score all + rank | old full sort | search SQLite (read) | search PG (read) | PG in-SQL top-5 "
-          "| ingest SQLite obj/s | ingest PG obj/s |")
-    print("|" + "---|" * 13)
+          "| score all + rank | old full sort | search SQLite (read) | search PG in-process (read) | search PG in SQL "
+          "| PG wide-table top-5 | ingest SQLite obj/s | ingest PG obj/s |")
+    print("|" + "---|" * 14)
     for n in sizes:
         ip = in_process(n, args.repeat, probes)
         row = [f"{n:,}", f"{ip['top5_row_major']:.2f}", f"{ip['floor_row_major']:.2f}",
@@ -225,6 +230,7 @@ def main() -> None:
             del scenes
         row += [f"{sq['search_ms']:.1f} ({sq['read_ms']:.1f})" if sq else "-",
                 f"{pgr['search_ms']:.1f} ({pgr['read_ms']:.1f})" if pgr else "-",
+                f"{pgr['sql_ms']:.1f}" if pgr and pgr["sql_ms"] is not None else "-",
                 f"{sql_ms:.1f}" if sql_ms is not None else "-",
                 f"{sq['ingest_obj_s']:,.0f}" if sq else "-",
                 f"{pgr['ingest_obj_s']:,.0f}" if pgr else "-"]
