@@ -116,6 +116,6 @@ def test_cli_bench_on_a_database_world_equals_its_folder_export(small_world: Pat
         assert res.exit_code == 0, res.output
         docs.append(json.loads(res.stdout.strip().splitlines()[-1]))
     a, b = docs
+    figures = ("P@1", "Hit@5", "MRR", "mAP", "n_pairs")  # the accuracy figures (timings differ run to run)
     for m in ("frame-oracle-vis", "zs-caption"):
-        assert {k: v for k, v in a["methods"][m].items() if k != "latency_ms"} == {
-            k: v for k, v in b["methods"][m].items() if k != "latency_ms"}
+        assert {k: a["methods"][m][k] for k in figures} == {k: b["methods"][m][k] for k in figures}

@@ -488,15 +488,16 @@ def test_readme_python_example_runs_on_the_folders_it_names(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     code = _readme_python_example()
-    assert 'ProbeSet.load("probes-vis")' in code and 'MemoryStore("world")' in code
+    assert 'ProbeSet.load("probes-vis")' in code and 'open_store("world")' in code
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
     api = readme.split("## Python API", 1)[1].split("```python", 1)[0]
     for cmd in ("frame world build --size small --seed 0 --out world", "--out protocol", "--out probes-vis"):
         assert cmd in api  # the README names the commands that make the example's inputs
     # stand-ins for those folders: a 3-scene memory and random probes (the real ones take minutes to build)
-    store = MemoryStore.create(tmp_path / "world", {"source": "test"})
-    for i in range(3):
-        store.save(_scene(f"house_{i:03d}", 5, i))
+    from frame_retrieval.memory.db import create_store
+
+    with create_store(tmp_path / "world", {"source": "test"}) as db:  # world/memory.db, as `frame world build` writes
+        db.save_many([_scene(f"house_{i:03d}", 5, i) for i in range(3)])
     _probes().save(tmp_path / "probes-vis")
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {})

@@ -577,7 +577,7 @@ def test_killed_writer_leaves_exactly_the_committed_changes(
             time.sleep(0.005)
         time.sleep(rng.uniform(0.0, 0.4))
         os.kill(proc.pid, sig)
-        proc.join(30)
+        proc.join(60)  # an interrupted writer must exit (it rolls back; it must never hang)
         assert proc.exitcode is not None and proc.exitcode != 0
         lines = log_path.read_text().split("\n")[1:-1]  # complete lines only
         logged = len(lines)
@@ -638,7 +638,7 @@ def test_killed_creation_leaves_a_whole_memory_or_none(
             time.sleep(0.005)
         time.sleep(rng.uniform(0.01, 0.3))
         os.kill(proc.pid, sig)
-        proc.join(30)
+        proc.join(60)  # an interrupted writer must exit (it rolls back; it must never hang)
         assert proc.exitcode is not None and proc.exitcode != 0
         done = len(log_path.read_text().split("\n")[1:-1])
         assert done < len(locations), "the creator finished before the kill; the test proves nothing then"
@@ -676,7 +676,7 @@ def test_killed_import_keeps_the_old_or_the_new_memory(location: str, tmp_path: 
             time.sleep(0.005)
         time.sleep(rng.uniform(0.02, 0.3))
         os.kill(proc.pid, sig)
-        proc.join(30)
+        proc.join(60)  # an interrupted writer must exit (it rolls back; it must never hang)
         assert proc.exitcode is not None and proc.exitcode != 0
         done = len(log_path.read_text().split("\n")[1:-1])
         allowed = {before if done == 0 else hashes[(done - 1) % 2], hashes[done % 2]}

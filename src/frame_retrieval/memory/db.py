@@ -530,7 +530,7 @@ class DbStore:
     def _write(self) -> Iterator[Any]:
         """One write transaction; commits on success, rolls back on any error (also KeyboardInterrupt). Waiting
         longer than :data:`LOCK_TIMEOUT_S` for another writer raises :class:`MemoryBusyError`."""
-        conn = self._conn
+        conn = self._live()
         try:
             self._engine.begin_write(conn)
         except Exception as e:
@@ -541,11 +541,35 @@ class DbStore:
         try:
             yield cur
         except BaseException as e:
-            conn.execute("ROLLBACK")
+            self._abort(e)
             if isinstance(e, Exception) and _is_lock_error(e):
                 raise self._busy() from None
             raise
         conn.execute("COMMIT")
+
+    def _abort(self, error: BaseException) -> None:
+        """Roll back the open transaction after ``error``. Interrupted (Ctrl-C) on PostgreSQL, the connection may be
+        in the middle of a statement or a pipeline whose answers never come: it is closed instead (the server
+        rolls the transaction back) and the next transaction opens a new one, so an interrupted writer never hangs."""
+        conn = self._conn
+        if self._engine.name == "postgresql" and not isinstance(error, Exception):
+            with suppress(Exception):
+                conn.close()
+            return
+        try:
+            conn.execute("ROLLBACK")
+        except Exception:
+            if self._engine.name != "postgresql":
+                raise
+            with suppress(Exception):
+                conn.close()
+
+    def _live(self) -> Any:
+        """The connection, reopened if a PostgreSQL connection was closed by :meth:`_abort`."""
+        conn = self._conn
+        if conn is not None and getattr(conn, "closed", False):
+            conn = self._conn = self._engine.connect()
+        return conn
 
     def _busy(self) -> MemoryBusyError:
         return MemoryBusyError(
@@ -557,13 +581,15 @@ class DbStore:
     @contextmanager
     def _read(self) -> Iterator[Any]:
         """One read transaction (one consistent snapshot)."""
-        conn = self._conn
+        conn = self._live()
         self._engine.begin_read(conn)
         cur = conn.cursor()
         try:
             yield cur
-        finally:
-            conn.execute("ROLLBACK")
+        except BaseException as e:
+            self._abort(e)
+            raise
+        conn.execute("ROLLBACK")
 
     def _q(self, cur: Any, sql: str, params: Sequence[Any] = ()) -> Any:
         return cur.execute(self._engine.sql(sql), tuple(params))
@@ -1443,10 +1469,9 @@ class DbStore:
                                                "object_id = ?", [(scene_id, name, oid) for oid in upd_ids])
                     new_rows = [(oid, idx[k]) for k, oid in enumerate(upd_ids)] if name in rows else []
                     new_rows += [(oid, start + k) for k, oid in enumerate(added)]
-                    self._insert_rows(
-                        cur, "INSERT INTO score_rows (scene_id, name, object_id, scores) VALUES (?, ?, ?, ?)",
-                        [(scene_id, name, oid, arr[r].tobytes()) for oid, r in new_rows],
-                    )
+                    if new_rows:
+                        self._insert_score_rows(cur, scene_id, name, [oid for oid, _ in new_rows],
+                                                arr[[r for _, r in new_rows]])
                     self._q(cur, "UPDATE arrays SET n_rows = ? WHERE scene_id = ? AND name = ?",
                             (scene.n_objects, scene_id, name))
                 elif drop or add or name in rows:
