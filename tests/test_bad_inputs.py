@@ -777,3 +777,189 @@ def test_limits_defaults_environment_and_overrides() -> None:
 )
 def test_json_depth_skips_strings_and_escapes(text: str, depth: int) -> None:
     assert json_depth(text) == depth
+
+
+# ---------------------------------------------------------------------------------------------- other formats (issue 12)
+def _dsg(env: dict[str, Path], doc: Any, name: str = "g.json") -> Path:
+    return _raw_file(env, name, json.dumps(doc).encode())
+
+
+_OBJ_ID = (ord("O") << 56) | 1
+_DSG_OBJ = {"id": _OBJ_ID, "layer": 2, "attributes": {"type": "ObjectNodeAttributes", "semantic_label": 1,
+                                                      "bounding_box": {"min": [0, 0, 0], "max": [1, 1, 1]}}}
+_DSG_PLACE = {"id": (ord("p") << 56) | 1, "layer": 3, "attributes": {"type": "PlaceNodeAttributes"}}
+
+
+def _labels(env: dict[str, Path], name: str, data: bytes) -> list[str]:
+    return ["--labels", str(_raw_file(env, name, data))]
+
+
+SPARK_CASES: dict[str, tuple[Callable[[dict[str, Path]], tuple[Path, list[str]]], list[str]]] = {
+    "a list, not a graph": (lambda env: (_dsg(env, [1, 2]), []), ["not a Spark-DSG graph", "a JSON list"]),
+    "no nodes key": (lambda env: (_dsg(env, {"edges": []}), []), ["not a Spark-DSG graph", "keys ['edges']"]),
+    "no object nodes": (lambda env: (_dsg(env, {"nodes": [_DSG_PLACE], "edges": []}), []),
+                        ["has no object node", "PlaceNodeAttributes"]),
+    "box of type INVALID": (lambda env: (_dsg(env, {"nodes": [_set(json.loads(json.dumps(_DSG_OBJ)),
+                                                                   ["attributes", "bounding_box"], {"type": "INVALID"})],
+                                                    "edges": []}), []),
+                            ["none of its 1 object nodes has a usable bounding box", "INVALID"]),
+    "edge to a missing node": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": [{"source": _OBJ_ID,
+                                                                                         "target": 12}]}), []),
+                               ["edges[0]", "must join two node ids"]),
+    "duplicate node id": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ, _DSG_OBJ], "edges": []}), []),
+                          ["appears twice", "O1"]),
+    "node id not an integer": (lambda env: (_dsg(env, {"nodes": [_set(json.loads(json.dumps(_DSG_OBJ)), ["id"], "O1")],
+                                                       "edges": []}), []), ["nodes[0].id", "64-bit"]),
+    "not UTF-8": (lambda env: (_raw_file(env, "g.json", b'{"nodes": ["\xff"]}'), []), ["not UTF-8"]),
+    "syntax error": (lambda env: (_raw_file(env, "g.json", b'{"nodes": [}'), []), ["not valid JSON", "line 1"]),
+    "label map keys not integers": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
+                                                 _labels(env, "l.json", b'{"chair": "5"}')),
+                                    ["'chair' is not an integer semantic label", "label,name"]),
+    "label map empty name": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
+                                          _labels(env, "l.csv", b"label,name\n1,\n")), ["names must be non-empty"]),
+    "label map named twice": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
+                                           _labels(env, "l.csv", b"1,chair\n1,table\n")), ["label 1 is named twice"]),
+    "label map of unknown type": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
+                                               _labels(env, "l.xml", b"<x/>")), ["unknown suffix '.xml'"]),
+    "label map bad YAML": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
+                                        _labels(env, "l.yaml", b"label_names: [\n")), ["not valid YAML"]),
+    "label map entry without name": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
+                                                  _labels(env, "l.json", b'[{"label": 1}]')),
+                                     ["entry [0]", "not {\"label\": <int>, \"name\": <text>}"]),
+    "label map missing": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
+                                       ["--labels", str(env["bad"] / "nope.json")]), ["nope.json", "does not exist"]),
+}
+
+
+@pytest.mark.parametrize("case", list(SPARK_CASES))
+def test_bad_spark_dsg_import_is_refused_and_the_memory_is_untouched(env: dict[str, Path], case: str) -> None:
+    if "YAML" in case:
+        pytest.importorskip("yaml")
+    build, words = SPARK_CASES[case]
+    src, extra = build(env)
+    before = _snapshot(env)
+    r = _run(["import", "spark-dsg", "--file", str(src), "--out", str(env["mem"]), "--append",
+              "--text-encoder", ENC, *extra])
+    _assert_refused(r, words)
+    assert _snapshot(env) == before
+
+
+def _cg_json(env: dict[str, Path], change: Callable[[dict[str, Any]], Any] | None = None,
+             edges: Any = None) -> Path:
+    from tests._import_fixtures import cg_objects
+
+    doc: Any = cg_objects()
+    if change is not None:
+        doc = change(doc)
+    if edges is not None:
+        _raw_file(env, "edge_json_x.json", json.dumps(edges).encode())
+    return _raw_file(env, "obj_json_x.json", json.dumps(doc).encode())
+
+
+CGJ_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[str]]] = {
+    "negative extent": (lambda env: _cg_json(env, lambda d: _set(d, ["object_2", "bbox_extent"], [0.5, -0.5, 0.5])),
+                        ["object_2.bbox_extent", "negative extent"], []),
+    "missing object_tag": (lambda env: _cg_json(env, lambda d: {k: {f: v for f, v in o.items() if f != "object_tag"}
+                                                                 for k, o in d.items()}),
+                           ["missing required field 'object_tag'", "3 problem(s)"], []),
+    "object a string": (lambda env: _cg_json(env, lambda d: _set(d, ["object_1"], "chair")),
+                        ["object_1: must be a JSON object, got str"], []),
+    "centre not three numbers": (lambda env: _cg_json(env, lambda d: _set(d, ["object_1", "bbox_center"], [1, 2])),
+                                 ["object_1.bbox_center", "list of 3 numbers"], []),
+    "caption a number": (lambda env: _cg_json(env, lambda d: _set(d, ["object_1", "object_caption"], 5)),
+                         ["object_caption: must be a string or null"], []),
+    "duplicate ids": (lambda env: _cg_json(env, lambda d: _set(d, ["object_2", "id"], 3)),
+                      ["object_2.id", "also the id of 'object_1'"], []),
+    "empty export": (lambda env: _cg_json(env, lambda d: {}), ["holds no object"], []),
+    "a number, not an export": (lambda env: _cg_json(env, lambda d: 5), ["holds a JSON int"], []),
+    "edge to an unknown object": (
+        lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": 3, "object_2_id": 42, "relationship": "near"}}),
+        ["object_2_id: 42 is not the id of an object", "same run"], []),
+    "edge without relationship": (
+        lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": 3, "object_2_id": 7}}),
+        ["relationship: must be a non-empty string"], []),
+    "--captions with an obj_json": (lambda env: _cg_json(env), ["--captions is for pickle maps"],
+                                    ["--captions", "CAPTIONS"]),
+    "--file and --pkl": (lambda env: _cg_json(env), ["give the map once"], ["--pkl", "PKL"]),
+    "bad --scene-id": (lambda env: _cg_json(env), ["not a safe scene id"], ["--scene-id", "../x"]),
+}
+
+
+@pytest.mark.parametrize("case", list(CGJ_CASES))
+def test_bad_conceptgraphs_json_import_is_refused_and_the_memory_is_untouched(env: dict[str, Path], case: str) -> None:
+    build, words, extra = CGJ_CASES[case]
+    src = build(env)
+    extra = [str(src) if a in ("CAPTIONS", "PKL") else a for a in extra]
+    before = _snapshot(env)
+    r = _run(["import", "conceptgraphs", "--file", str(src), "--out", str(env["mem"]), "--append",
+              "--text-encoder", ENC, *extra])
+    _assert_refused(r, words)
+    assert _snapshot(env) == before
+
+
+def _hab(env: dict[str, Path], change: Callable[[Path], Any] | None = None) -> Path:
+    from tests._import_fixtures import build_hssd_hab
+
+    root = build_hssd_hab(env["bad"] / "hab")
+    if change is not None:
+        change(root)
+    return root
+
+
+def _glb_of(root: Path, template_prefix: str = "aaaa") -> Path:
+    return next((root / "objects").rglob(f"{template_prefix}*.glb"))
+
+
+def _scene_instance(root: Path) -> Path:
+    return root / "scenes" / "house_a.scene_instance.json"
+
+
+HAB_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[str]]] = {
+    "no such dataset folder": (lambda env: env["bad"] / "nope", ["no such folder", "scenes/, objects/"], []),
+    "a folder without scenes": (lambda env: env["bad"], ["no scenes/*.scene_instance.json"], []),
+    "unknown scene id": (lambda env: _hab(env), ["no such scene", "did you mean 'house_a'"], ["--scenes", "house_b"]),
+    "truncated GLB": (lambda env: _hab(env, lambda r: _glb_of(r).write_bytes(_glb_of(r).read_bytes()[:60])),
+                      ["aaaa", "truncated", "re-export"], []),
+    "GLB that is not a GLB": (lambda env: _hab(env, lambda r: _glb_of(r, "bbbb").write_text("solid cube\n" * 4)),
+                              ["bbbb", "not a binary glTF file"], []),
+    "GLB without meshes": (lambda env: _hab(env, lambda r: __import__("frame_retrieval.importers.glb", fromlist=["x"])
+                                            .write_glb(_glb_of(r), [], [])), ["no mesh primitive"], []),
+    "object config missing": (lambda env: _hab(env, lambda r: next(r.rglob("cccc*.object_config.json")).unlink()),
+                              ["no cccc", ".object_config.json under objects/"], []),
+    "render asset missing": (lambda env: _hab(env, lambda r: _glb_of(r, "cccc").unlink()),
+                             ["render asset", "is missing"], []),
+    "semantics CSV without main_category": (
+        lambda env: _hab(env, lambda r: (r / "semantics" / "objects.csv").write_text("id,category\nx,chair\n")),
+        ["needs an asset id column", "'main_category'", "['id', 'category']"], []),
+    "scene instance not JSON": (lambda env: _hab(env, lambda r: _scene_instance(r).write_text("{oops")),
+                                ["scene instance is not valid JSON"], []),
+    "instance with a bad translation": (
+        lambda env: _hab(env, lambda r: _scene_instance(r).write_text(json.dumps(
+            {"object_instances": [{"template_name": "aaaa000000000000000000000000000000000001",
+                                   "translation": ["x", 0, 0]}]}))),
+        ["object_instances[0]", "translation", "finite numbers"], []),
+    "instance without template": (
+        lambda env: _hab(env, lambda r: _scene_instance(r).write_text(json.dumps({"object_instances": [{}]}))),
+        ["needs a 'template_name'"], []),
+}
+
+
+@pytest.mark.parametrize("case", list(HAB_CASES))
+def test_bad_hssd_hab_import_is_refused_and_the_memory_is_untouched(env: dict[str, Path], case: str) -> None:
+    build, words, extra = HAB_CASES[case]
+    src = build(env)
+    before = _snapshot(env)
+    r = _run(["import", "hssd-hab", "--dataset", str(src), "--out", str(env["mem"]), "--append",
+              "--text-encoder", ENC, *extra])
+    _assert_refused(r, words)
+    assert _snapshot(env) == before
+
+
+def test_hssd_hab_skip_broken_imports_the_rest(env: dict[str, Path]) -> None:
+    root = _hab(env, lambda r: _glb_of(r, "bbbb").write_text("solid cube\n" * 4))
+    out = env["tmp"] / "new"
+    r = _run(["import", "hssd-hab", "--dataset", str(root), "--out", str(out), "--skip-broken", "--text-encoder", ENC,
+              "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    assert rep["objects"] == 3 and rep["skipped"]["asset not readable (config or GLB)"] == 1

@@ -84,11 +84,14 @@ def json_scene_graphs(
 
 @app.command("conceptgraphs")
 def conceptgraphs(
-    pkl: Path = typer.Option(..., "--pkl", help="A ConceptGraphs map: pcd_saves/full_pcd_*.pkl.gz (read without "
-                             "running code: numpy arrays and builtin containers only)."),
-    scene_id: str = typer.Option(..., "--scene-id", help="The scene's id in the memory (e.g. replica_room0)."),
+    file: Path = typer.Option(None, "--file", help="A ConceptGraphs map: pcd_saves/full_pcd_*.pkl.gz (a pickle, read "
+                              "without running code) or an obj_json_<suffix>.json export (by the .json suffix)."),
+    pkl: Path = typer.Option(None, "--pkl", help="Same as --file, for a .pkl.gz map (kept for older scripts)."),
+    scene_id: str = typer.Option(None, "--scene-id", help="The scene's id in the memory (default: the file name)."),
     out: Path = typer.Option(..., "--out", help="The memory root to write (must be empty unless --force/--append)."),
-    captions: Path = typer.Option(None, "--captions", help="Optional JSON: object index -> caption."),
+    captions: Path = typer.Option(None, "--captions", help="Pickle maps only: optional JSON object index -> caption."),
+    edges: Path = typer.Option(None, "--edges", help="obj_json only: the edge_json_<suffix>.json file (default: the "
+                               "sibling of --file when present)."),
     text_encoder: str = typer.Option(None, "--text-encoder", help="Text encoder spec for captions (default: MiniLM)."),
     up_axis: str = typer.Option("z", "--up-axis", help="The map's vertical axis: z (stored as is) or y."),
     force: bool = typer.Option(False, "--force", help="Replace an existing memory root (with --append: the scene)."),
@@ -96,7 +99,7 @@ def conceptgraphs(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
     max_input_bytes: int | None = typer.Option(
         None, "--max-input-bytes",
-        help=f"Most bytes the pickle may have once decompressed (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}.",
+        help=f"Most bytes the input may have once decompressed (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}.",
     ),
     max_elements: int | None = typer.Option(
         None, "--max-elements", help="Most items the pickle may build by constructor calls (else FRAME_MAX_ELEMENTS, 1e7)."
@@ -105,22 +108,121 @@ def conceptgraphs(
         None, "--max-array-bytes", help="Most bytes of arrays/buffers the pickle may allocate (else FRAME_MAX_ARRAY_BYTES, 2e9)."
     ),
 ) -> None:
-    """Import one ConceptGraphs map as a scene memory and print the summary."""
+    """Import one ConceptGraphs map (pickle or obj_json export) as a scene memory and print the summary."""
     import pickle
 
     from frame_retrieval.encoders import EncoderError
+    from frame_retrieval.importers._common import default_scene_id
     from frame_retrieval.importers.conceptgraphs import import_conceptgraphs
+    from frame_retrieval.importers.conceptgraphs_json import import_conceptgraphs_json
 
+    if file is not None and pkl is not None:
+        fail("give the map once: --file F (a .pkl.gz map or an obj_json .json export) or --pkl F, not both.")
+    src = file if file is not None else pkl
+    if src is None:
+        fail("no map given: pass --file F (a pcd_saves/full_pcd_*.pkl.gz map or an obj_json_<suffix>.json export).")
     if up_axis not in ("z", "y"):
         fail(f"--up-axis must be 'z' or 'y'; got {up_axis!r}.")
+    is_json = src.name.lower().endswith(".json")
+    if is_json and captions is not None:
+        fail("--captions is for pickle maps; an obj_json export carries its captions in 'object_caption'.")
+    if not is_json and edges is not None:
+        fail("--edges is for obj_json exports (.json); a pickle map is imported without edges.")
     limits = limits_from_options(max_input_bytes=max_input_bytes, max_elements=max_elements,
                                  max_array_bytes=max_array_bytes)
     check_out_dir(out)
     try:
-        report = import_conceptgraphs(pkl, scene_id, out, captions_file=captions, text_encoder=text_encoder,
-                                      force=force, append=append, up_axis=up_axis,  # type: ignore[arg-type]
-                                      progress=progress_enabled(), limits=limits)
+        if is_json:
+            report = import_conceptgraphs_json(src, out, scene_id=scene_id, edges_file=edges, text_encoder=text_encoder,
+                                               force=force, append=append, up_axis=up_axis,
+                                               progress=progress_enabled(), limits=limits)
+        else:
+            report = import_conceptgraphs(src, scene_id or default_scene_id(src), out, captions_file=captions,
+                                          text_encoder=text_encoder, force=force, append=append,
+                                          up_axis=up_axis, progress=progress_enabled(), limits=limits)
     except (ValueError, OSError, EncoderError, pickle.UnpicklingError) as exc:
+        fail(os_error_message(exc) if isinstance(exc, OSError) and exc.errno else str(exc))
+    if as_json:
+        print_json(report.to_dict())
+    else:
+        typer.echo(report.render())
+
+
+@app.command("spark-dsg")
+def spark_dsg(
+    file: Path = typer.Option(..., "--file", help="A Hydra / Spark-DSG scene graph saved as JSON (DynamicSceneGraph.save)."),
+    labels: Path = typer.Option(None, "--labels", help="Label map: semantic label -> name (.json, .csv or Hydra's "
+                                "label-space .yaml; format: docs/importers.md). Without it categories are unknown."),
+    out: Path = typer.Option(..., "--out", help="The memory root to write (must be empty unless --force/--append)."),
+    scene_id: str = typer.Option(None, "--scene-id", help="The scene's id in the memory (default: the file name)."),
+    text_encoder: str = typer.Option(None, "--text-encoder", help="Text encoder spec for the label names (default: MiniLM)."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing memory root (with --append: the scene)."),
+    append: bool = typer.Option(False, "--append", help="Add the scene to the memory root at --out."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+    max_input_bytes: int | None = typer.Option(
+        None, "--max-input-bytes", help=f"Largest input file in bytes (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}."
+    ),
+    max_json_depth: int | None = typer.Option(
+        None, "--max-json-depth", help="Deepest JSON nesting accepted (else FRAME_MAX_JSON_DEPTH, 64)."
+    ),
+    max_elements: int | None = typer.Option(
+        None, "--max-elements", help="Most nodes + edges in the graph (else FRAME_MAX_ELEMENTS, 1e7)."
+    ),
+) -> None:
+    """Import a Hydra / Spark-DSG scene graph (JSON) as one scene memory and print the summary."""
+    from frame_retrieval.encoders import EncoderError
+    from frame_retrieval.importers.spark_dsg import import_spark_dsg
+
+    limits = limits_from_options(max_input_bytes=max_input_bytes, max_json_depth=max_json_depth,
+                                 max_elements=max_elements)
+    check_out_dir(out)
+    try:
+        report = import_spark_dsg(file, out, labels_file=labels, scene_id=scene_id, text_encoder=text_encoder,
+                                  force=force, append=append, progress=progress_enabled(), limits=limits)
+    except (ValueError, OSError, EncoderError) as exc:
+        fail(os_error_message(exc) if isinstance(exc, OSError) and exc.errno else str(exc))
+    if as_json:
+        print_json(report.to_dict())
+    else:
+        typer.echo(report.render())
+
+
+@app.command("hssd-hab")
+def hssd_hab(
+    dataset: Path = typer.Option(..., "--dataset", help="The hssd-hab dataset folder (scenes/, objects/, semantics/)."),
+    out: Path = typer.Option(..., "--out", help="The memory root to write (must be empty unless --force/--append)."),
+    scenes: str = typer.Option(None, "--scenes", help="Comma-separated scene ids (default: every scenes/*.scene_instance.json)."),
+    semantics: Path = typer.Option(None, "--semantics", help="The semantics CSV (default: DATASET/semantics/objects.csv)."),
+    captions: Path = typer.Option(None, "--captions", help="JSON asset key -> caption (e.g. hssd-mini's asset_captions.json)."),
+    text_encoder: str = typer.Option(None, "--text-encoder", help="Text encoder spec for captions (default: MiniLM)."),
+    skip_broken: bool = typer.Option(False, "--skip-broken", help="Skip (and count) objects whose config or GLB cannot "
+                                     "be read, instead of refusing the import."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing memory root (with --append: same-id scenes)."),
+    append: bool = typer.Option(False, "--append", help="Add the scenes to the memory root at --out."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
+    max_input_bytes: int | None = typer.Option(
+        None, "--max-input-bytes", help=f"Largest input file (JSON, CSV, GLB) in bytes (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}."
+    ),
+    max_json_depth: int | None = typer.Option(
+        None, "--max-json-depth", help="Deepest JSON nesting accepted (else FRAME_MAX_JSON_DEPTH, 64)."
+    ),
+    max_elements: int | None = typer.Option(
+        None, "--max-elements", help="Most object instances in one scene (else FRAME_MAX_ELEMENTS, 1e7)."
+    ),
+) -> None:
+    """Import HSSD-hab scenes (scene instances, object configs, GLB assets, semantics CSV) and print the summary."""
+    from frame_retrieval.encoders import EncoderError
+    from frame_retrieval.importers.hssd_hab import import_hssd_hab
+
+    limits = limits_from_options(max_input_bytes=max_input_bytes, max_json_depth=max_json_depth,
+                                 max_elements=max_elements)
+    check_out_dir(out)
+    ids = [s.strip() for s in scenes.split(",") if s.strip()] if scenes else None
+    try:
+        report = import_hssd_hab(dataset, out, scene_ids=ids, semantics=semantics, captions_file=captions,
+                                 text_encoder=text_encoder, force=force, append=append, skip_broken=skip_broken,
+                                 progress=progress_enabled(), limits=limits)
+    except (ValueError, OSError, EncoderError) as exc:
         fail(os_error_message(exc) if isinstance(exc, OSError) and exc.errno else str(exc))
     if as_json:
         print_json(report.to_dict())
