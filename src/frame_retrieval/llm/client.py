@@ -1,6 +1,9 @@
 """A minimal OpenAI-compatible chat client on the standard library only (``urllib.request``).
 
 ``POST {base_url}/chat/completions`` with ``{"model", "messages", "temperature", "max_tokens"[, "response_format"]}``;
+``response_format`` is ``{"type": "json_object"}`` for JSON answers, or ``{"type": "json_schema", "json_schema":
+{"name", "schema", "strict": true}}`` for structured output (OpenAI and llama.cpp's server both take it; llama.cpp
+turns the schema into a grammar, so even a small local model answers in the schema);
 retries with exponential backoff on HTTP 429 and 5xx, timeouts and connection errors; clear errors otherwise;
 optional on-disk cache of answers keyed by the request; latency of every call recorded. The decomposer and the
 LLM baselines share it.
@@ -15,6 +18,7 @@ import os
 import time
 import urllib.error
 import urllib.request
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -170,13 +174,18 @@ class LLMClient:
         )
 
     # ------------------------------------------------------------------------------------------------------------
-    def _body(self, messages: list[dict[str, str]], max_tokens: int | None, temperature: float, json_mode: bool) -> dict[str, Any]:
+    def _body(self, messages: list[dict[str, str]], max_tokens: int | None, temperature: float, json_mode: bool,
+              schema: Mapping[str, Any] | None = None, schema_name: str = "answer",
+              strict: bool = True) -> dict[str, Any]:
         if not messages or not all(isinstance(m, dict) and "role" in m and "content" in m for m in messages):
             raise ValueError("messages must be a non-empty list of {'role': ..., 'content': ...} dicts.")
         body: dict[str, Any] = {"model": self.model, "messages": messages, "temperature": temperature}
         if max_tokens is not None:
             body["max_tokens"] = int(max_tokens)
-        if json_mode:
+        if schema is not None:
+            body["response_format"] = {"type": "json_schema",
+                                       "json_schema": {"name": schema_name, "schema": dict(schema), "strict": strict}}
+        elif json_mode:
             body["response_format"] = {"type": "json_object"}
         return body
 
@@ -241,9 +250,14 @@ class LLMClient:
         temperature: float = 0.0,
         json_mode: bool = False,
         use_cache: bool = True,
+        schema: Mapping[str, Any] | None = None,
+        schema_name: str = "answer",
+        strict: bool = True,
     ) -> LLMResponse:
-        """One chat completion (cached when the client has a cache and ``use_cache``)."""
-        body = self._body(messages, max_tokens, temperature, json_mode)
+        """One chat completion (cached when the client has a cache and ``use_cache``); ``schema`` asks for
+        structured output (``response_format`` ``json_schema``; ``strict`` as OpenAI defines it: every property
+        required, no other keys; pass False for schemas with optional keys)."""
+        body = self._body(messages, max_tokens, temperature, json_mode, schema, schema_name, strict)
         key = stable_hash({"url": self.url, **body}) if self.cache is not None and use_cache else None
         if key is not None and self.cache is not None:
             hit = self.cache.get(key)
@@ -261,11 +275,12 @@ class LLMClient:
         return self.last_response
 
     def store(self, messages: list[dict[str, str]], response: LLMResponse, max_tokens: int | None = 512,
-              temperature: float = 0.0, json_mode: bool = False) -> None:
+              temperature: float = 0.0, json_mode: bool = False, schema: Mapping[str, Any] | None = None,
+              schema_name: str = "answer", strict: bool = True) -> None:
         """Write ``response`` to the cache for this request (used after validating an answer)."""
         if self.cache is None or response.cached:
             return
-        body = self._body(messages, max_tokens, temperature, json_mode)
+        body = self._body(messages, max_tokens, temperature, json_mode, schema, schema_name, strict)
         self.cache.put(stable_hash({"url": self.url, **body}), {"text": response.text, "raw": response.raw, "model": self.model})
 
     def chat_text(self, messages: list[dict[str, str]], max_tokens: int | None = 512, temperature: float = 0.0) -> str:
@@ -280,25 +295,99 @@ class LLMClient:
         max_tokens: int | None = 512,
         temperature: float = 0.0,
         json_retries: int = 1,
+        schema: Mapping[str, Any] | None = None,
+        schema_name: str = "answer",
+        strict: bool = True,
     ) -> dict[str, Any]:
-        """A JSON object answer (``response_format = json_object``).
+        """A JSON object answer (``response_format`` ``json_object``, or ``json_schema`` with ``schema``).
 
-        Malformed JSON (or a non-object) is asked for again ``json_retries`` times (bypassing the cache), then
-        raises :class:`LLMResponseError`. Only a valid answer is cached.
+        With a ``schema`` the answer is also checked against it (:func:`schema_errors`, the subset of JSON Schema
+        that structured output uses). Malformed JSON, a non-object or an answer outside the schema is asked for
+        again ``json_retries`` times (bypassing the cache), then raises :class:`LLMResponseError`. Only a valid
+        answer is cached.
         """
         last_err = ""
         for attempt in range(json_retries + 1):
-            resp = self.chat(messages, max_tokens=max_tokens, temperature=temperature, json_mode=True, use_cache=attempt == 0)
+            resp = self.chat(messages, max_tokens=max_tokens, temperature=temperature, json_mode=True,
+                             use_cache=attempt == 0, schema=schema, schema_name=schema_name, strict=strict)
             obj = parse_json_object(resp.text)
-            if obj is not None:
-                self.store(messages, resp, max_tokens, temperature, json_mode=True)
+            problems = schema_errors(obj, schema) if obj is not None and schema is not None else []
+            if obj is not None and not problems:
+                self.store(messages, resp, max_tokens, temperature, json_mode=True, schema=schema,
+                           schema_name=schema_name, strict=strict)
                 return obj
-            last_err = resp.text[:300]
-            logger.warning("LLM answer is not a JSON object (attempt %d/%d): %r", attempt + 1, json_retries + 1, last_err)
+            last_err = resp.text[:300] if obj is None else "; ".join(problems[:5])
+            logger.warning("LLM answer is not a %s (attempt %d/%d): %r",
+                           "JSON object" if obj is None else "valid answer for the schema", attempt + 1,
+                           json_retries + 1, last_err)
+        if schema is not None:
+            raise LLMResponseError(
+                f"The model {self.model!r} at {self.url} did not answer in the requested schema {schema_name!r} "
+                f"{json_retries + 1} time(s); last problem: {last_err!r}. Use a server that supports response_format "
+                "json_schema (OpenAI, llama.cpp's server), or a stronger model."
+            )
         raise LLMResponseError(
             f"The model {self.model!r} at {self.url} returned malformed JSON {json_retries + 1} time(s); "
             f"last answer began: {last_err!r}. Use a model that supports response_format=json_object."
         )
+
+
+_JSON_TYPES: dict[str, tuple[type, ...]] = {
+    "object": (dict,), "array": (list,), "string": (str,), "boolean": (bool,), "null": (type(None),),
+    "integer": (int,), "number": (int, float),
+}
+
+
+def schema_errors(value: Any, schema: Mapping[str, Any] | None, path: str = "$", limit: int = 20) -> list[str]:
+    """Where ``value`` breaks ``schema`` (empty when it fits), e.g. ``["$.weights[0].weight: expected number"]``.
+
+    Covers the JSON Schema keywords structured output uses: ``type`` (one or a list), ``properties``,
+    ``required``, ``additionalProperties`` (false or a schema), ``items``, ``enum``, ``const``, ``minimum`` /
+    ``maximum``, ``minItems`` / ``maxItems``, ``anyOf``. Other keywords are ignored.
+    """
+    out: list[str] = []
+    if not schema or len(out) >= limit:
+        return out
+    types = schema.get("type")
+    if types is not None:
+        names = [types] if isinstance(types, str) else list(types)
+        ok = any(isinstance(value, _JSON_TYPES.get(t, ())) and not (t in ("integer", "number") and isinstance(value, bool))
+                 for t in names)
+        if not ok:
+            return [f"{path}: expected {' or '.join(names)}, got {type(value).__name__}"]
+    if "enum" in schema and value not in schema["enum"]:
+        out.append(f"{path}: {value!r} is not one of the allowed values")
+    if "const" in schema and value != schema["const"]:
+        out.append(f"{path}: must be {schema['const']!r}")
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        if "minimum" in schema and value < schema["minimum"]:
+            out.append(f"{path}: {value} is below the minimum {schema['minimum']}")
+        if "maximum" in schema and value > schema["maximum"]:
+            out.append(f"{path}: {value} is above the maximum {schema['maximum']}")
+    if "anyOf" in schema and not any(not schema_errors(value, s, path) for s in schema["anyOf"]):
+        out.append(f"{path}: matches none of the allowed forms")
+    if isinstance(value, dict):
+        props = schema.get("properties") or {}
+        for key in schema.get("required") or []:
+            if key not in value:
+                out.append(f"{path}: missing required key {key!r}")
+        extra = schema.get("additionalProperties", True)
+        for key, v in value.items():
+            if key in props:
+                out += schema_errors(v, props[key], f"{path}.{key}", limit)
+            elif extra is False:
+                out.append(f"{path}: unexpected key {key!r}")
+            elif isinstance(extra, Mapping):
+                out += schema_errors(v, extra, f"{path}.{key}", limit)
+    if isinstance(value, list):
+        if "minItems" in schema and len(value) < schema["minItems"]:
+            out.append(f"{path}: fewer than {schema['minItems']} items")
+        if "maxItems" in schema and len(value) > schema["maxItems"]:
+            out.append(f"{path}: more than {schema['maxItems']} items")
+        if isinstance(schema.get("items"), Mapping):
+            for i, v in enumerate(value):
+                out += schema_errors(v, schema["items"], f"{path}[{i}]", limit)
+    return out[:limit]
 
 
 def _message_text(raw: dict[str, Any], url: str) -> str:

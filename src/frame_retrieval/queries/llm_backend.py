@@ -76,6 +76,21 @@ Answer as JSON: {{"weights": {{"attribute_name": weight, ...}}, "exclusions": {{
 PROMPT_HASH = hashlib.sha256((SYSTEM_PROMPT + "\n" + USER_TEMPLATE).encode("utf-8")).hexdigest()[:16]
 
 
+def _weights_schema() -> dict[str, Any]:
+    return {"type": "object", "additionalProperties": False,
+            "properties": {a: {"type": "number", "minimum": 0, "maximum": 1} for a in ATTRIBUTE_INDEX}}
+
+
+#: The answer's JSON schema, sent as ``response_format`` ``json_schema`` when the decomposer is ``structured``
+#: (attribute keys optional, so not OpenAI-``strict``; llama.cpp's server compiles it into a grammar).
+DECOMPOSITION_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {"weights": _weights_schema(), "exclusions": _weights_schema(), "rationale": {"type": "string"}},
+    "required": ["weights"],
+    "additionalProperties": False,
+}
+
+
 def build_messages(query: str) -> list[dict[str, str]]:
     """The chat messages for one query: ``[system, user]``."""
     q = query.replace('"', "'").strip()
@@ -145,6 +160,10 @@ class LLMDecomposer:
         cache_dir: answer cache root (default :func:`frame_retrieval.llm.cache.default_cache_dir`); False disables it.
         client: an already built client (then the endpoint arguments are ignored).
         max_tokens: the answer budget per call.
+        structured: ask for structured output (``response_format`` ``json_schema`` with
+            :data:`DECOMPOSITION_SCHEMA`) instead of a plain JSON object, and check answers against it; what small
+            local models need to answer in the format (llama.cpp's server turns the schema into a grammar).
+            None (default) reads ``FRAME_LLM_STRUCTURED`` (``1``/``true`` turns it on).
 
     Raises:
         frame_retrieval.llm.LLMConfigError: when no endpoint is configured.
@@ -163,6 +182,7 @@ class LLMDecomposer:
         cache_dir: str | os.PathLike[str] | bool | None = None,
         client: LLMClient | None = None,
         max_tokens: int = 400,
+        structured: bool | None = None,
     ) -> None:
         self.client = client or LLMClient.from_config(
             base_url=base_url, model=model, api_key=api_key, timeout_s=timeout_s, max_retries=max_retries,
@@ -174,6 +194,9 @@ class LLMDecomposer:
             root = default_cache_dir() if cache_dir in (None, True) else cache_dir
             self.cache = JsonCache(root, "decompose")
         self.max_tokens = max_tokens
+        if structured is None:
+            structured = os.environ.get("FRAME_LLM_STRUCTURED", "").strip().lower() in ("1", "true", "yes", "on")
+        self.structured = structured
         self.cache_hits = 0
 
     def cache_key(self, text: str) -> str:
@@ -189,7 +212,9 @@ class LLMDecomposer:
                 self.cache_hits += 1
                 return hit["answer"]
         try:
-            obj = self.client.chat_json(build_messages(text), max_tokens=self.max_tokens, json_retries=1)
+            obj = self.client.chat_json(build_messages(text), max_tokens=self.max_tokens, json_retries=1,
+                                        schema=DECOMPOSITION_SCHEMA if self.structured else None,
+                                        schema_name="frame_decomposition", strict=False)
         except LLMResponseError as exc:
             raise LLMResponseError(f"LLM decomposition of {text!r} failed: {exc}") from exc
         if self.cache is not None:
