@@ -361,7 +361,7 @@ def carried_note(note: str, ranked: bool, decomposition: DecompositionLike) -> s
 
 def query_memory(
     memory: str | Any,
-    probes_dir: str | Any,
+    probes_dir: str | Any | None,
     scene_id: str,
     text: str,
     top_k: int | None = 5,
@@ -374,7 +374,10 @@ def query_memory(
     ``memory``: a memory folder, an SQLite file or a ``postgresql://`` URL (:func:`frame_retrieval.memory.db.open_store`).
 
     Uses the scene's stored score cache when it is valid for the probes; otherwise scores in memory (eager: all
-    probes, the cache is not written back; use `frame probes cache` to ingest). ``decomposer_config`` goes to the
+    probes, the cache is not written back; use `frame probes cache` to ingest). ``probes_dir=None`` answers with
+    the measured default of :mod:`frame_retrieval.probes.shipped` (``DEFAULT_WITHOUT_PROBES``): the shipped caption
+    probes, or zero-shot caption similarity (then the decomposition JSON is ``{"method": "zs-caption", ...}``);
+    a ValueError names the problem when the scene's captions do not fit it. ``decomposer_config`` goes to the
     backend (for ``"llm"``: ``base_url``, ``model``, ``timeout_s``, ``cache_dir``). Returns (answer, decomposition
     JSON, the scene), the scene for :func:`describe_object` / ``format_answer(answer, scene)``.
     """
@@ -383,9 +386,21 @@ def query_memory(
     from frame_retrieval.queries.base import get_decomposer
 
     decomposer = get_decomposer(backend, **dict(decomposer_config or {}))  # a bad backend/endpoint fails first
-    probes = ProbeSet.load(probes_dir)
+    if probes_dir is None:
+        from frame_retrieval.probes import shipped
+
+        if shipped.DEFAULT_WITHOUT_PROBES == "zero-shot":
+            with open_reader(memory) as store:
+                scene = store.load(scene_id)
+            zs = shipped.caption_similarity_answer(scene, text, top_k=top_k)
+            return zs, {"method": "zs-caption", "weights": {}, "exclusions": {}}, scene
+        probes = shipped.shipped_probes()
+    else:
+        probes = ProbeSet.load(probes_dir)
     with open_reader(memory) as store:
         scene = store.load(scene_id)
+    if probes_dir is None:
+        shipped.check_fits(scene, probes)
     decomposition = decomposer.decompose(text)
     answer = retrieve(scene, probes, decomposition, top_k=top_k, lazy=lazy)
     answer = carry_note(answer, decomposition)

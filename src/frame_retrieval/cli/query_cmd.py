@@ -13,7 +13,10 @@ from frame_retrieval.cli.common import fail, print_json
 def query(
     text: str = typer.Argument(..., help="The query (with --backend oracle: a composition name)."),
     memory: str = typer.Option(..., "--memory", help="Memory: a folder, an SQLite file or a postgresql:// URL."),
-    probes: Path = typer.Option(..., "--probes", help="Probe directory."),
+    probes: Path | None = typer.Option(
+        None, "--probes", help="Probe directory (default: the caption probes shipped with the package, for a memory "
+        "whose captions were encoded by the bundled MiniLM; docs/probes.md)."
+    ),
     scene: str = typer.Option(..., "--scene", help="Scene id."),
     top: int = typer.Option(5, "--top", help="How many objects to print."),
     as_json: bool = typer.Option(False, "--json", help="Print the answer as one JSON object."),
@@ -40,15 +43,35 @@ def query(
                                                     lazy=lazy, decomposer_config=config)
     except (ValueError, FileNotFoundError, KeyError, ImportError, LLMError) as e:
         fail(str(e.args[0]) if e.args else str(e))
+    used = _probes_used(probes)
     if as_json:
         out = answer.to_json()
         for obj in out["ranked"]:
             obj.update(describe_object(found, obj["row"]))
         out["query"] = text
         out["decomposition"] = decomposition
+        out["answered_by"] = used
         print_json(out)
     else:
+        if used["source"] != "given":
+            typer.echo(f"Method: {used['description']} (no --probes given).")
         typer.echo(format_answer(answer, found))
+
+
+def _probes_used(probes: Path | None) -> dict[str, Any]:
+    """What answered: ``{"source": "given", "path"}``, or without ``--probes`` the measured default:
+    ``{"source": "shipped", "hash", "attributes", "description"}`` or ``{"source": "zero-shot", "description"}``."""
+    if probes is not None:
+        return {"source": "given", "path": str(probes)}
+    from frame_retrieval.probes.shipped import DEFAULT_WITHOUT_PROBES, describe, shipped_probes
+
+    if DEFAULT_WITHOUT_PROBES == "zero-shot":
+        return {"source": "zero-shot", "method": "zs-caption",
+                "description": "zero-shot caption similarity (cosine between the query's and each caption's "
+                "embedding; the shipped caption probes lost to it on real captions, docs/probes.md)"}
+    ps = shipped_probes()
+    return {"source": "shipped", "hash": ps.hash, "attributes": ps.n_attributes,
+            "description": describe(ps)}
 
 
 def register(app: typer.Typer) -> None:

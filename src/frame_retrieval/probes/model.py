@@ -292,8 +292,32 @@ class ProbeSet:
         return _sigmoid(self.logits(X, attributes))
 
     # ------------------------------------------------------------------ persistence
-    def save(self, directory: str | os.PathLike[str]) -> Path:
-        """Write ``probes.safetensors`` and ``manifest.json`` into ``directory`` (atomically); returns the dir."""
+    def half_precision(self) -> ProbeSet:
+        """A copy whose weights are rounded to float16 (still held as float32): what :meth:`save` with
+        ``half=True`` stores, so its :attr:`hash` is the hash the saved files carry."""
+        with np.errstate(over="ignore"):  # an overflow becomes inf, which save(half=True) refuses
+            params = {k: self.params[k].astype(np.float16).astype(np.float32) for k in _PARAM_NAMES}
+        return ProbeSet(
+            attributes=list(self.attributes), input_kind=self.input_kind, params=params,
+            config=self.config, counts=dict(self.counts), skipped=dict(self.skipped), encoders=dict(self.encoders),
+            data_hash=self.data_hash, extra={**self.extra, "stored_dtype": "float16"},
+        )
+
+    def save(self, directory: str | os.PathLike[str], half: bool = False) -> Path:
+        """Write ``probes.safetensors`` and ``manifest.json`` into ``directory`` (atomically); returns the dir.
+
+        ``half=True`` stores the weights as float16 (half the bytes; the files then hold :meth:`half_precision`,
+        whose weights :meth:`load` returns as float32).
+        """
+        if half:
+            rounded = self.half_precision()
+            if not all(np.isfinite(rounded.params[k]).all() for k in _PARAM_NAMES):
+                raise ProbeFormatError("Refusing to save probes as float16: some weights overflow float16 (|w| > "
+                                       "65504). Fix: save them as float32 (half=False); nothing was written.")
+            return rounded._write(directory, np.float16)
+        return self._write(directory, np.float32)
+
+    def _write(self, directory: str | os.PathLike[str], dtype: Any) -> Path:
         from safetensors.numpy import save_file
 
         bad = [k for k in _PARAM_NAMES if not np.isfinite(self.params[k]).all()]
@@ -310,7 +334,8 @@ class ProbeSet:
         fd, tmp = temp_file_for(out / WEIGHTS_FILE)
         os.close(fd)
         try:
-            save_file(dict(self.params), tmp, metadata={"format": "frame-probes", "hash": self.hash})
+            tensors = {k: np.ascontiguousarray(v.astype(dtype)) for k, v in self.params.items()}
+            save_file(tensors, tmp, metadata={"format": "frame-probes", "hash": self.hash})
             os.chmod(tmp, mode)  # save_file writes a fresh 0600 file
             os.replace(tmp, out / WEIGHTS_FILE)
         except BaseException:
@@ -368,9 +393,12 @@ class ProbeSet:
             )
         for k in _PARAM_NAMES:
             arr = params[k]
+            if arr.dtype == np.float16:  # stored with save(half=True); held and scored as float32
+                arr = params[k] = arr.astype(np.float32)
             if arr.dtype != np.float32:
                 raise ProbeFormatError(
-                    f"{wpath}: tensor {k} has dtype {arr.dtype}; probe weights are float32. Fix: restore or retrain."
+                    f"{wpath}: tensor {k} has dtype {arr.dtype}; probe weights are float32 (or float16). Fix: restore "
+                    "or retrain."
                 )
             bad = int((~np.isfinite(arr)).sum())
             if bad:
