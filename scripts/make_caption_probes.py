@@ -46,7 +46,9 @@ def main(argv: list[str] | None = None) -> int:
         report = ProbeSet.load_report(args.from_dir)
     if probes.input_kind != "t":
         raise SystemExit(f"expected 't' probes (caption embeddings); got {probes.input_kind!r}")
-    probes.extra = {**probes.extra, "trained_on": args.trained_on}
+    # no local paths in a file that ships: keep the folder names only
+    local = {k: Path(str(v)).name for k, v in probes.extra.items() if k in ("protocol", "memory_root")}
+    probes.extra = {**probes.extra, **local, "trained_on": args.trained_on}
     out = probes.save(args.out, half=True)
     if report is not None:
         write_json_atomic(out / REPORT_FILE, report)

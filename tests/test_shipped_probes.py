@@ -121,3 +121,37 @@ def test_query_without_probes_refuses_memories_it_cannot_read(tmp_path: Path, mo
     assert "Traceback" not in out and out.count("Error:") == 1
     for w in words:
         assert w in out, out
+
+
+#: The shipped weights must stay small: they are installed with every copy of the package (12.1 MB today).
+MAX_SHIPPED_BYTES = 16_000_000
+
+
+def test_the_shipped_caption_probes() -> None:
+    shipped.shipped_probes.cache_clear()
+    ps = shipped.shipped_probes()
+    assert shipped.DEFAULT_WITHOUT_PROBES == "probes"  # they beat zero-shot on hssd-mini (docs/probes.md)
+    assert ps.input_kind == "t" and ps.input_dim == 384 and ps.n_attributes == 46
+    assert ps.encoders["text"].startswith("minilm:all-MiniLM-L6-v2@")
+    assert ps.extra["stored_dtype"] == "float16" and "/" not in ps.extra["protocol"]
+    assert (shipped.shipped_probes_dir() / WEIGHTS_FILE).stat().st_size < MAX_SHIPPED_BYTES
+    X = np.random.default_rng(0).normal(size=(5, 384)).astype(np.float32)
+    S = ps.predict(X / np.linalg.norm(X, axis=1, keepdims=True))
+    assert S.shape == (5, 46) and np.isfinite(S).all() and (S >= 0).all() and (S <= 1).all()
+
+
+def test_query_an_imported_captioned_map_with_no_training(tmp_path: Path) -> None:
+    """The issue's promise end to end: import a ConceptGraphs export with the bundled MiniLM, query it at once."""
+    from tests._import_fixtures import write_cg_json
+
+    src = write_cg_json(tmp_path / "exp")
+    r = CliRunner().invoke(app, ["import", "conceptgraphs", "--file", str(src), "--out", str(tmp_path / "m")])
+    assert r.exit_code == 0, r.output
+    shipped.shipped_probes.cache_clear()
+    for query, best in (("a chair", "object_1"), ("a small wooden side table", "object_2")):
+        r = CliRunner().invoke(app, ["query", "--memory", str(tmp_path / "m"), "--scene", "obj_json_r_mapping", query,
+                                     "--json"])
+        assert r.exit_code == 0, r.output
+        doc = json.loads(r.output)
+        assert doc["answered_by"]["source"] == "shipped"
+        assert doc["ranked"][0]["object_id"] == best, (query, doc["ranked"])

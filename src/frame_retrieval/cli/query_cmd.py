@@ -68,7 +68,7 @@ def _probes_used(probes: Path | None) -> dict[str, Any]:
     if DEFAULT_WITHOUT_PROBES == "zero-shot":
         return {"source": "zero-shot", "method": "zs-caption",
                 "description": "zero-shot caption similarity (cosine between the query's and each caption's "
-                "embedding; the shipped caption probes lost to it on real captions, docs/probes.md)"}
+                "embedding)"}
     ps = shipped_probes()
     return {"source": "shipped", "hash": ps.hash, "attributes": ps.n_attributes,
             "description": describe(ps)}

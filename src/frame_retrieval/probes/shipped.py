@@ -2,9 +2,9 @@
 
 They are FRAME-T probes (input ``"t"``: the l2-normalised caption embedding, ``[n_objects, 384]``) over the bundled
 all-MiniLM-L6-v2 caption encoder, trained on the embedded world's captions and stored as float16
-(``frame_retrieval/data/caption-probes/``). How they were made, and how they transfer to real captions (measured on
-the ten hssd-mini houses, beside probes trained there and zero-shot caption similarity), is in docs/probes.md
-("Shipped caption probes"); ``scripts/make_caption_probes.py`` rebuilds them.
+(``frame_retrieval/data/caption-probes/``, 12.1 MB). How they were made, and how they transfer to real captions
+(measured on the ten hssd-mini houses, beside probes trained there and zero-shot caption similarity, which they
+beat), is in docs/probes.md ("Out-of-the-box caption probes"); ``scripts/make_caption_probes.py`` rebuilds them.
 
 They only fit memories whose ``"text"`` array was made by the same encoder: :func:`check_fits` says why not
 otherwise (another ``--text-encoder``, no captions).
@@ -31,7 +31,7 @@ SHIPPED_NAME = "caption-probes"
 #: What ``frame query`` answers with when no ``--probes`` is given on a captioned memory: ``"probes"`` (the shipped
 #: caption probes) or ``"zero-shot"`` (cosine between the query's and each caption's embedding). Set by the transfer
 #: measurement of docs/probes.md ("Out-of-the-box caption probes").
-DEFAULT_WITHOUT_PROBES: Final[Literal["probes", "zero-shot"]] = "zero-shot"
+DEFAULT_WITHOUT_PROBES: Final[Literal["probes", "zero-shot"]] = "probes"
 
 
 def shipped_probes_dir() -> Path:
