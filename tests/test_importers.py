@@ -577,3 +577,44 @@ def test_cli_json_and_conceptgraphs(tmp_path: Path) -> None:
     assert r.exit_code == 2 and "Cannot append" in r.output
     r = runner.invoke(app, [*cg, "--out", str(tmp_path / "cg2"), "--up-axis", "x"])
     assert r.exit_code == 2 and "--up-axis must be 'z' or 'y'" in r.output
+
+
+def _cli_append(file: str, out: str) -> None:
+    """`frame import json --file F --out M --append` in a process of its own (exit code 0 or an exception)."""
+    from frame_retrieval.cli.main import app as cli
+
+    r = CliRunner().invoke(cli, ["import", "json", "--file", file, "--out", out, "--append", "--text-encoder", ENC])
+    if r.exit_code != 0:
+        raise SystemExit(f"import failed: {r.output}")
+
+
+@pytest.mark.parametrize("existing", [False, True], ids=["new-memory", "existing-memory"])
+def test_two_concurrent_cli_appends_keep_every_scene(tmp_path: Path, existing: bool) -> None:
+    """Two `frame import json --append` runs at once into one memory (also into one that does not exist yet, where
+    both race to create it) both exit 0 and every scene of both is stored."""
+    import multiprocessing
+
+    fork = multiprocessing.get_context("fork")
+    for round_ in range(4):
+        files = []
+        for who in ("a", "b"):
+            doc = _doc()
+            for i, s in enumerate(doc["scenes"]):
+                s["scene_id"] = f"{who}{round_}_{i}"
+            files.append(str(_write(tmp_path, doc, f"{who}{round_}.json")))
+        out = tmp_path / f"mem{round_}"
+        if existing:
+            seed = _doc()
+            for i, s in enumerate(seed["scenes"]):
+                s["scene_id"] = f"seed_{i}"
+            import_scene_graphs(_write(tmp_path, seed, f"seed{round_}.json"), out, text_encoder=ENC)
+        procs = [fork.Process(target=_cli_append, args=(f, str(out))) for f in files]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(120)
+        assert [p.exitcode for p in procs] == [0, 0]
+        with open_reader(out) as store:
+            want = {f"{w}{round_}_{i}" for w in "ab" for i in range(2)} | ({"seed_0", "seed_1"} if existing else set())
+            assert set(store.scene_ids()) == want
+            assert store.check() == []

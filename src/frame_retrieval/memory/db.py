@@ -1664,6 +1664,13 @@ def import_folder(
     return store
 
 
+def _is_creating(path: Path) -> bool:
+    """A temporary file of a memory being created (:meth:`DbStore._create_sqlite_file`), or its WAL/journal files."""
+    name = path.name
+    return name.startswith(f".{DB_NAME}.") and any(
+        name.endswith(".creating" + tail) for tail in ("", "-wal", "-shm", "-journal"))
+
+
 def check_write_target(
     out: str | os.PathLike[str], *, force: bool = False, append: bool = False, can_append: bool = True
 ) -> str:
@@ -1690,7 +1697,7 @@ def _write_target(
             if not db_file.exists():
                 if (loc / INDEX_NAME).exists():
                     legacy = loc
-                elif any(loc.iterdir()):
+                elif any(not _is_creating(p) for p in loc.iterdir()):  # a memory being created: not "other files"
                     raise FileExistsError(
                         f"--out {loc} is not empty and holds no memory ({DB_NAME} or {INDEX_NAME}), so it is not a "
                         "memory root. Choose an empty or new folder."
