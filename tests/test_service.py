@@ -313,3 +313,15 @@ def test_loopback_detection() -> None:
     assert all(is_loopback(h) for h in ("127.0.0.1", "localhost", "::1", "[::1]", "127.0.0.2"))
     assert not any(is_loopback(h) for h in ("0.0.0.0", "::", "192.168.1.5", "example.org"))
     assert exposure_warning("127.0.0.1") is None and "192.168.1.5" in (exposure_warning("192.168.1.5") or "")
+
+
+def test_close_scene_ids_break_ties_in_memory_order() -> None:
+    # difflib.get_close_matches breaks ties by the reversed string: 'house_00' among 24 houses got 'house_020',
+    # 'house_010', 'house_009'; equally close ids now come in memory order
+    from types import SimpleNamespace
+
+    fake = SimpleNamespace(_states={f"house_{i:03d}": None for i in range(24)})
+    err = FrameService._unknown_scene(fake, "house_00")  # type: ignore[arg-type]
+    assert err.close == ["house_000", "house_001", "house_002"]
+    assert FrameService._unknown_scene(fake, "house_017x").close[0] == "house_017"  # type: ignore[arg-type]
+    assert FrameService._unknown_scene(fake, "zzz").close == []  # type: ignore[arg-type]

@@ -353,8 +353,9 @@ def read_text_file(path: str | Path, what: str, limits: InputLimits | None = Non
     try:
         size = p.stat().st_size
         if size > limits.max_input_bytes:
-            raise InputFileError(p, str(limits.refuse("max_input_bytes", f"the {what} is too large", size)),
-                                 "split the input into several files, or raise the limit")
+            # the refusal already ends with how to raise the limit: no second ". Fix: ..." after its full stop
+            raise InputFileError(p, str(limits.refuse("max_input_bytes", f"the {what} is too large", size)).rstrip("."),
+                                 "split the input into several files, or raise the limit as said")
         raw = p.read_bytes()
     except PermissionError:
         raise InputFileError(p, f"the {what} cannot be read (permission denied)",

@@ -423,7 +423,15 @@ class FrameService:
         raise RequestFieldError(field, f"Unknown decomposer backend {name!r}.{hint} Allowed: {', '.join(BACKENDS)}.")
 
     def _unknown_scene(self, scene_id: str) -> UnknownSceneError:
-        close = difflib.get_close_matches(str(scene_id), list(self._states), n=3, cutoff=0.5)
+        # the three most similar ids, ties in memory order (difflib.get_close_matches breaks them by the reversed
+        # string, so 'house_00' got 'house_020', 'house_010', 'house_009' before 'house_000')
+        matcher = difflib.SequenceMatcher(b=str(scene_id))
+        scored = []
+        for i, sid in enumerate(self._states):
+            matcher.set_seq1(sid)
+            if matcher.real_quick_ratio() >= 0.5 and matcher.quick_ratio() >= 0.5 and matcher.ratio() >= 0.5:
+                scored.append((-matcher.ratio(), i, sid))
+        close = [sid for _, _, sid in sorted(scored)[:3]]
         hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
         return UnknownSceneError(
             f"Unknown scene {scene_id!r}.{hint} The memory has {len(self._states)} scene(s); GET /v1/scenes lists them.",
