@@ -293,6 +293,15 @@ def _top_k(keys: np.ndarray, k: int) -> np.ndarray:
     return order
 
 
+def nothing_to_rank_note(decomposition: DecompositionLike) -> str:
+    """Why an answer ranks nothing: the query asked for attributes, but none has a probe (:data:`NOTE_NO_PROBE`), or
+    nothing in it was recognised (:data:`NOTE_NOTHING_RECOGNISED`)."""
+    asked = any(float(w) > 0 for w in decomposition.weights.values()) or any(
+        float(w) > 0 for w in decomposition.exclusions.values()
+    )
+    return NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED
+
+
 def answer_from_scores(
     S: np.ndarray,
     columns: Sequence[str],
@@ -314,10 +323,7 @@ def answer_from_scores(
     if dropped:
         notes.append(f"no probe for {', '.join(dropped)} (dropped)")
     if not weights and not exclusions:
-        asked = any(float(w) > 0 for w in decomposition.weights.values()) or any(
-            float(w) > 0 for w in decomposition.exclusions.values()
-        )
-        notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
+        notes.append(nothing_to_rank_note(decomposition))
         return Answer(ranked=[], dropped=dropped, note="; ".join(notes), scene_id=scene_id)
     S = np.asarray(S)
     if S.ndim != 2 or S.shape[1] != len(columns):

@@ -23,9 +23,8 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval.retrieval import (
-    NOTE_NO_PROBE,
-    NOTE_NOTHING_RECOGNISED,
     DecompositionLike,
+    nothing_to_rank_note,
     rank,
     score_objects,
     usable_terms,
@@ -95,10 +94,7 @@ def search_scores(
     notes = [f"no probe for {', '.join(dropped)} (dropped)"] if dropped else []
     n_objects = sum(len(ids) for _, ids, _ in parts)
     if not weights and not exclusions:
-        asked = any(float(w) > 0 for w in decomposition.weights.values()) or any(
-            float(w) > 0 for w in decomposition.exclusions.values()
-        )
-        notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
+        notes.append(nothing_to_rank_note(decomposition))
         return SearchAnswer(hits=[], dropped=dropped, note="; ".join(notes), n_scenes=len(parts), n_objects=n_objects)
     per_scene = [score_objects(S, columns, decomposition) for _, _, S in parts]
     scores = np.concatenate(per_scene) if per_scene else np.zeros(0)
@@ -174,10 +170,7 @@ def search_in_sql(
     weights, exclusions, dropped = usable_terms(columns, decomposition)
     notes = [f"no probe for {', '.join(dropped)} (dropped)"] if dropped else []
     if not weights and not exclusions:
-        asked = any(float(w) > 0 for w in decomposition.weights.values()) or any(
-            float(w) > 0 for w in decomposition.exclusions.values()
-        )
-        notes.append(NOTE_NO_PROBE if asked else NOTE_NOTHING_RECOGNISED)
+        notes.append(nothing_to_rank_note(decomposition))
         return SearchAnswer(hits=[], dropped=dropped, note="; ".join(notes), n_scenes=len(states), n_objects=n_objects)
     idx, coefs, ones = _terms(columns, weights, exclusions)
     term_attrs = [*weights, *exclusions]

@@ -1175,26 +1175,25 @@ class DbStore:
         """Per scene (all, in memory order, or ``scene_ids`` in that order), what a search needs to trust the stored
         score cache ``name`` without reading it: ``(scene_id, n_objects, meta["caches"][name] or None, n_cols or
         None, rows_match)``, ``rows_match`` true when the cache's recorded ``object_ids`` are the scene's objects in
-        row order and every object has a score row. One snapshot; the object ids are compared inside the engine.
+        row order and every object has a score row. One snapshot; the object ids are compared inside the server.
+        PostgreSQL only (what :func:`frame_retrieval.search.search_in_sql` needs).
 
         Raises:
             KeyError: a scene of ``scene_ids`` is not in the memory (close ids are suggested).
+            MemoryFormatError: the engine is not PostgreSQL.
         """
-        json_of = "CAST(s.meta AS jsonb)" if self._engine.name == "postgresql" else "s.meta"
+        if self._engine.name != "postgresql":
+            raise _fail(self.location, "", "checks caches in SQL only on PostgreSQL",
+                        "read the caches with read_scores (frame_retrieval.search does)")
         with self._read() as cur:
-            if self._engine.name == "postgresql":
-                match = (
-                    f"COALESCE({json_of} -> 'caches' -> ? -> 'object_ids' = (SELECT COALESCE(jsonb_agg(o.object_id "
-                    "ORDER BY o.row_index), '[]'::jsonb) FROM objects o WHERE o.scene_id = s.scene_id), false)"
-                )
-            else:
-                match = "NULL"
             rows = self._q(cur, (
-                f"SELECT s.scene_id, s.n_objects, s.meta, a.n_cols, {match}, "
+                "SELECT s.scene_id, s.n_objects, s.meta, a.n_cols, "
+                "COALESCE(CAST(s.meta AS jsonb) -> 'caches' -> ? -> 'object_ids' = (SELECT COALESCE(jsonb_agg("
+                "o.object_id ORDER BY o.row_index), '[]'::jsonb) FROM objects o WHERE o.scene_id = s.scene_id), false), "
                 "(SELECT COUNT(*) FROM score_rows r WHERE r.scene_id = s.scene_id AND r.name = ?) "
                 "FROM scenes s LEFT JOIN arrays a ON a.scene_id = s.scene_id AND a.name = ? AND a.layout = 'rows' "
                 "ORDER BY s.position"
-            ), ((name,) if self._engine.name == "postgresql" else ()) + (name, name)).fetchall()
+            ), (name, name, name)).fetchall()
         by_id = {str(r[0]): r for r in rows}
         wanted = list(scene_ids) if scene_ids is not None else [str(r[0]) for r in rows]
         out: list[tuple[str, int, Any, int | None, bool]] = []

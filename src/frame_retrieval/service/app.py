@@ -412,21 +412,13 @@ class BodyGuard:
         if declared.strip().isdigit() and int(declared) > cap:
             await self._refuse(send, 413, self._too_large(int(declared), cap, special is not None))
             return
-        chunks: list[bytes] = []
-        size = 0
-        more = True
-        while more:
-            message = await receive()
-            if message["type"] == "http.disconnect":
-                return
-            chunk = message.get("body", b"")
-            size += len(chunk)
-            if size > cap:
-                await self._refuse(send, 413, self._too_large(size, cap, special is not None, exact=False))
-                return
-            chunks.append(chunk)
-            more = bool(message.get("more_body", False))
-        body = b"".join(chunks)
+        read = await _read_body(receive, cap)
+        if read is None:  # the client went away
+            return
+        body, complete = read
+        if not complete:
+            await self._refuse(send, 413, self._too_large(len(body), cap, special is not None, exact=False))
+            return
         problem = self._problem(body, limits)
         if problem is not None:
             await self._refuse(send, *problem)
@@ -487,6 +479,24 @@ class BodyGuard:
         await _send_json(send, status, json.dumps({"detail": detail}, ensure_ascii=True).encode("ascii"))
 
 
+async def _read_body(receive: Receive, cap: int) -> tuple[bytes, bool] | None:
+    """Read a request body until it ends or passes ``cap`` bytes: ``(the bytes read, complete)``, or None when the
+    client disconnected. One reader for the body guard and the fast query path."""
+    chunks: list[bytes] = []
+    size = 0
+    while True:
+        message = await receive()
+        if message["type"] == "http.disconnect":
+            return None
+        chunk = message.get("body", b"")
+        chunks.append(chunk)
+        size += len(chunk)
+        if size > cap:
+            return b"".join(chunks), False
+        if not message.get("more_body", False):
+            return b"".join(chunks), True
+
+
 def _replay(body: bytes, receive: Receive) -> Receive:
     replayed = False
 
@@ -533,22 +543,13 @@ class FastQuery:
         if scope["type"] != "http" or scope.get("method") != "POST" or scope.get("path") not in self.PATHS:
             await self.app(scope, receive, send)
             return
-        cap = self.limits().max_body_bytes
-        chunks: list[bytes] = []
-        size = 0
-        more = True
-        while more:
-            message = await receive()
-            if message["type"] == "http.disconnect":
-                return
-            chunk = message.get("body", b"")
-            size += len(chunk)
-            chunks.append(chunk)
-            more = bool(message.get("more_body", False))
-            if size > cap:  # BodyGuard answers 413 with the bytes received so far (and the rest)
-                await self.app(scope, _replay(b"".join(chunks), receive), send)
-                return
-        body = b"".join(chunks)
+        read = await _read_body(receive, self.limits().max_body_bytes)
+        if read is None:  # the client went away
+            return
+        body, complete = read
+        if not complete:  # BodyGuard answers 413 with the bytes received so far (and the rest)
+            await self.app(scope, _replay(body, receive), send)
+            return
         service = self.service()
         try:
             req = _loads(body)
