@@ -290,3 +290,21 @@ def test_cli_llm(server: FakeServer, tmp_path: Path) -> None:
     assert server.requests[0]["model"] == "cli-model"
     res = runner.invoke(app, ["decompose", "a wooden table", "--backend", "llm"])
     assert res.exit_code == 2 and "FRAME_LLM_BASE_URL" in res.output
+
+
+def test_client_sums_the_servers_token_usage(server: FakeServer, tmp_path: Path) -> None:
+    def with_usage(prompt: Any, completion: Any) -> bytes:
+        body = json.loads(_completion("ok"))
+        body["usage"] = {"prompt_tokens": prompt, "completion_tokens": completion}
+        return json.dumps(body).encode()
+
+    server.script(Reply(raw_body=with_usage(120, 7)), Reply(raw_body=with_usage(30, 3)),
+                  Reply(raw_body=with_usage("many", -1)))
+    client = LLMClient(server.url, model="m", cache_dir=tmp_path / "c", backoff_s=0.01)
+    msgs = [{"role": "user", "content": "one"}]
+    assert client.chat_text(msgs) == "ok"
+    assert client.chat_text(msgs) == "ok"  # a cache hit: no server call, no tokens counted
+    assert client.chat_text([{"role": "user", "content": "two"}]) == "ok"
+    assert client.chat_text([{"role": "user", "content": "three"}]) == "ok"  # unusable counts add nothing
+    assert (client.stats.calls, client.stats.cache_hits) == (3, 1)
+    assert (client.stats.prompt_tokens, client.stats.completion_tokens) == (150, 10)

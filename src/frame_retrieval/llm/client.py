@@ -57,6 +57,11 @@ class LLMResponseError(LLMError):
     """The endpoint answered, but not with what was asked for (no content, malformed JSON, ...)."""
 
 
+def _count(value: Any) -> int:
+    """A token count from a server's ``usage`` block (0 when absent or not a non-negative integer)."""
+    return value if isinstance(value, int) and not isinstance(value, bool) and value >= 0 else 0
+
+
 def _env(names: tuple[str, ...]) -> str | None:
     for n in names:
         v = os.environ.get(n)
@@ -78,12 +83,14 @@ class LLMResponse:
 
 @dataclass
 class LLMStats:
-    """Counters over a client's lifetime."""
+    """Counters over a client's lifetime; tokens are the servers' ``usage`` figures of the answered (uncached) calls."""
 
     calls: int = 0
     cache_hits: int = 0
     retries: int = 0
     latencies_s: list[float] = field(default_factory=list)
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
 
 
 class LLMClient:
@@ -270,6 +277,10 @@ class LLMClient:
         latency = time.perf_counter() - t0
         self.stats.calls += 1
         self.stats.latencies_s.append(latency)
+        usage = raw.get("usage") if isinstance(raw, dict) else None
+        if isinstance(usage, dict):
+            self.stats.prompt_tokens += _count(usage.get("prompt_tokens"))
+            self.stats.completion_tokens += _count(usage.get("completion_tokens"))
         text = _message_text(raw, self.url)
         self.last_response = LLMResponse(text=text, raw=raw, latency_s=latency, attempts=attempts)
         return self.last_response
