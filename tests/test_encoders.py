@@ -489,3 +489,14 @@ def test_hub_id_is_not_fetched(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.chdir(tmp_path)
     with pytest.raises(EncoderError, match="looks like a Hugging Face Hub id; hub ids are not fetched"):
         load_text_encoder("BAAI/bge-large-en-v1.5")
+
+
+def test_the_recorded_encoder_name_gives_the_spec_that_rebuilds_it() -> None:
+    from frame_retrieval.encoders.loader import spec_of_recorded
+
+    assert spec_of_recorded(None) is None and spec_of_recorded("") is None
+    assert spec_of_recorded("minilm:all-MiniLM-L6-v2@e17c05db") is None
+    assert spec_of_recorded("hashing:64@abc") == "hashing:64"
+    assert spec_of_recorded("mpnet:all-mpnet-base-v2@bca7ae70") == "mpnet"
+    with pytest.raises(EncoderError, match=r"not known by name.*--text-encoder /path"):
+        spec_of_recorded("st:bge-large-en-v1.5@0123")

@@ -108,7 +108,7 @@ def test_query_without_probes_can_use_shipped_probes(tmp_path: Path, monkeypatch
 
 
 @pytest.mark.parametrize(("encoder", "dim", "with_text", "words"), [
-    ("st:/somewhere/bge-large", 8, True, ["only the bundled MiniLM is known", "--probes DIR"]),
+    ("st:/somewhere/bge-large", 8, True, ["not known by name", "--text-encoder", "--probes DIR"]),
     ("", 0, False, ["no caption embeddings", "--probes DIR"]),
 ])
 def test_query_without_probes_refuses_memories_it_cannot_read(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,

@@ -77,14 +77,14 @@ def build_resources(protocol: Any, store: Any, config: BenchConfig, probes_dir: 
       LLM-mediated baselines; absent otherwise, so those methods are skipped with the reason.
     """
     from frame_retrieval.encoders import load_text_encoder
+    from frame_retrieval.encoders.loader import spec_of_recorded
     from frame_retrieval.queries import get_decomposer
 
     res: dict[str, Any] = {"probes_dir": probes_dir, "decomposer": get_decomposer("lexicon")}
     meta = store.meta if store is not None else {}
     spec = config.text_encoder
     if spec is None:
-        recorded = str(meta.get("text_encoder", "") or "")
-        spec = "hashing:" + recorded.split(":", 1)[1].split("@")[0] if recorded.startswith("hashing:") else None
+        spec = spec_of_recorded(str(meta.get("text_encoder", "") or ""))
     res["text_encoder"] = load_text_encoder(spec)
     from frame_retrieval.llm import LLMClient, LLMConfigError
 

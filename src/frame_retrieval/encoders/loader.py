@@ -60,3 +60,27 @@ def load_text_encoder(spec: str | Path | None = None) -> TextEncoder:
         f"Unknown text encoder '{spec}'. Allowed: {allowed}. Hub model ids are not fetched (everything runs "
         "offline): download the model on a machine with internet and pass --text-encoder /path/to/folder."
     )
+
+
+def spec_of_recorded(name: str | None) -> str | None:
+    """The spec that rebuilds the encoder recorded as ``name`` in a memory (``Scene.meta["text_encoder"]``).
+
+    ``""``/None or ``"minilm:..."`` -> None (the bundled MiniLM); ``"hashing:D@..."`` -> ``"hashing:D"``;
+    ``"mpnet:..."`` -> ``"mpnet"``.
+
+    Raises:
+        EncoderError: any other name (a local model folder, ``"st:<folder>@<fingerprint>"``): its path is not recorded,
+            so the message asks for ``--text-encoder /path/to/that/folder``.
+    """
+    recorded = str(name or "").strip()
+    kind = recorded.split(":", 1)[0]
+    if not recorded or kind == "minilm":
+        return None
+    if kind == "hashing":
+        return "hashing:" + recorded.split(":", 1)[1].split("@")[0]
+    if kind == "mpnet":
+        return "mpnet"
+    raise EncoderError(
+        f"The memory's captions were embedded with '{recorded}', which is not known by name (only minilm, mpnet and "
+        "hashing:D are). Pass the same model with --text-encoder /path/to/its/folder."
+    )

@@ -82,20 +82,19 @@ def check_fits(scene: Scene, probes: ProbeSet) -> None:
 
 
 def _encoder_for(scene: Scene) -> object:
-    """The text encoder that made ``scene``'s captions (the bundled MiniLM, or ``hashing:D`` in tests)."""
-    from frame_retrieval.encoders import load_text_encoder
+    """The text encoder that made ``scene``'s captions (the bundled MiniLM, mpnet, or ``hashing:D`` in tests)."""
+    from frame_retrieval.encoders import EncoderError, load_text_encoder
+    from frame_retrieval.encoders.loader import spec_of_recorded
 
     recorded = str(scene.meta.get("text_encoder") or "")
-    if recorded.startswith("minilm:") or not recorded:
-        enc = load_text_encoder(None)
-    elif recorded.startswith("hashing:"):
-        enc = load_text_encoder("hashing:" + recorded.split(":", 1)[1].split("@")[0])
-    else:
+    try:
+        spec = spec_of_recorded(recorded)
+    except EncoderError as exc:
         raise ValueError(
-            f"Scene {scene.scene_id!r} has captions encoded by {recorded!r}; zero-shot caption similarity needs the "
-            "query in the same space, and only the bundled MiniLM is known by name. Fix: pass --probes DIR, or "
-            "import with the default text encoder."
-        )
+            f"Scene {scene.scene_id!r}: zero-shot caption similarity needs the query in the captions' space. {exc} "
+            "Or pass --probes DIR, or import with the default text encoder."
+        ) from exc
+    enc = load_text_encoder(spec)
     if recorded and getattr(enc, "name", recorded) != recorded:
         raise ValueError(
             f"Scene {scene.scene_id!r} has captions from {recorded!r} but this installation's encoder is "
