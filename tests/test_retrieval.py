@@ -154,6 +154,9 @@ def test_blocked_top_k_on_a_large_matrix_equals_the_full_ranking() -> None:
         D(weights={"cat_chair": 1.0}),
         D(weights={"cat_chair": 1.0, "mat_wood": 0.5}, exclusions={"mat_metal": 0.25}),
         D(weights={"mat_wood": 0.3, "mat_metal": 0.3, "cat_chair": 0.4}),
+        # relative weights +1 and -1 take the add / subtract passes, the others the multiply-add one
+        D(weights={"cat_chair": 1.0, "mat_wood": 1.0}, exclusions={"mat_metal": 1.0}),
+        D(weights={"cat_chair": 0.5, "mat_wood": 0.5}, exclusions={"mat_metal": 1.0}),
     ]
     for name, S in cases.items():
         for d in decs:

@@ -172,7 +172,8 @@ def _exact_scores(S: np.ndarray, idx: Sequence[int], coefs: np.ndarray, ones: Se
 #: From this many objects on, :func:`answer_from_scores` with ``top_k`` finds the answer in blocks (see
 #: :func:`_blocked_top_k`): one pass over the query's columns instead of scoring every object in float64.
 BLOCKED_TOP_K_FROM = 50_000
-#: Rows per block of that pass (its float32 temporaries stay in the CPU cache).
+#: Rows per block of that pass (its float32 temporaries stay in the CPU cache; at 1M objects column-major, blocks of
+#: 65,536 and 131,072 rows measured fastest, 16,384 and 262,144 slower).
 TOP_K_BLOCK = 65_536
 _U32 = 2.0**-24  # float32 unit roundoff
 
@@ -204,22 +205,29 @@ def _blocked_top_k(
     t = float(-np.partition(-approx_sample, k - 1)[k - 1])
     err = (m + 2) * _U32 * float(np.abs(c32).sum())
     low = np.float32(t - 4.0 * err)
-    acc = np.empty(min(n, TOP_K_BLOCK), dtype=np.float32)
+    block = TOP_K_BLOCK
+    acc = np.empty(min(n, block), dtype=np.float32)
     tmp = np.empty_like(acc)
+    mask = np.empty(acc.shape[0], dtype=bool)
     rows: list[np.ndarray] = []
     reach = 0  # rows whose bound reaches t
-    for start in range(0, n, TOP_K_BLOCK):
-        stop = min(n, start + TOP_K_BLOCK)
-        a, b = acc[: stop - start], tmp[: stop - start]
+    for start in range(0, n, block):
+        stop = min(n, start + block)
+        a, b, above = acc[: stop - start], tmp[: stop - start], mask[: stop - start]
+        first = S[start:stop, idx[0]]
         if m == 1:
-            a = S[start:stop, idx[0]]  # the bound is the column itself
-        else:
-            np.multiply(S[start:stop, idx[1]], c32[1], out=b)
-            np.add(S[start:stop, idx[0]], b, out=a)
-            for j, c in zip(idx[2:], c32[2:], strict=True):
+            a = first  # the bound is the column itself
+        for i, (j, c) in enumerate(zip(idx[1:], c32[1:], strict=True)):
+            prev = first if i == 0 else a
+            if c == 1.0:  # the same float32 sums as a multiplication by +-1 first (exact), one pass fewer
+                np.add(prev, S[start:stop, j], out=a)
+            elif c == -1.0:
+                np.subtract(prev, S[start:stop, j], out=a)
+            else:
                 np.multiply(S[start:stop, j], c, out=b)
-                np.add(a, b, out=a)
-        hit = np.flatnonzero(a >= low)
+                np.add(prev, b, out=a)
+        np.greater_equal(a, low, out=above)
+        hit = above.nonzero()[0]
         if hit.shape[0]:
             rows.append(hit + start)
             reach += int(np.count_nonzero(a[hit] >= t))
