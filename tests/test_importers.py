@@ -618,3 +618,16 @@ def test_two_concurrent_cli_appends_keep_every_scene(tmp_path: Path, existing: b
             want = {f"{w}{round_}_{i}" for w in "ab" for i in range(2)} | ({"seed_0", "seed_1"} if existing else set())
             assert set(store.scene_ids()) == want
             assert store.check() == []
+
+
+def test_derive_labels_an_unknown_category_leaves_category_labels_unknown() -> None:
+    """A map's placeholder category ("unknown", as the ConceptGraphs importers write for an object without a tag)
+    says nothing about the category: no cat_* / super_* label (not false), sizes still derived, explicit labels win."""
+    for placeholder in ("unknown", "Unknown", "", "unlabeled"):
+        got = derive_labels(placeholder, (2.0, 0.6, 2.1))
+        assert not any(a.startswith(("cat_", "super_")) for a in got), (placeholder, got)
+        assert got.get("size_tall") is True
+    known = derive_labels("vase", (0.2, 0.2, 0.3))  # a real category outside the vocabulary: not a chair, etc.
+    assert known["cat_chair"] is False
+    explicit = derive_labels("unknown", (0.5, 0.5, 0.9), explicit={"cat_chair": True})
+    assert explicit["cat_chair"] is True and explicit["super_seating_furniture"] is True

@@ -85,6 +85,10 @@ class SceneGraphFormatError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------------- labels
+#: Category names that say the category is not known (a map's placeholder): no ``cat_*`` / ``super_*`` label follows.
+UNKNOWN_CATEGORY_NAMES = frozenset({"", "unknown", "unlabeled", "unlabelled", "none", "n/a"})
+
+
 def derive_labels(
     category: str,
     size: Sequence[float] | None,
@@ -95,7 +99,8 @@ def derive_labels(
     """All known labels of one object: the project's rules on its metadata, then ``explicit`` on top.
 
     Args:
-        category: raw category label (``"armchair"``, ``"DiningTable"``, ...): fine and super category. When
+        category: raw category label (``"armchair"``, ``"DiningTable"``, ...): fine and super category; one of
+            :data:`UNKNOWN_CATEGORY_NAMES` (``"unknown"``) leaves every category label unknown. When
             ``explicit`` makes a ``cat_*`` positive, that fine category is used instead (so the other ``cat_*``
             and the super category stay consistent with it).
         size: bbox extent (x, y, z) in metres, z up (None = unknown sizes). ``size_labels`` reads
@@ -116,6 +121,8 @@ def derive_labels(
     parts = tuple(attr_rules.MaterialPart(str(n)) for n in (materials or ()))
     meta = attr_rules.AssetMeta(asset_id=asset_id or "object", category=cat, dims=dims, materials=parts)
     labels = attr_rules.label_asset(meta)
+    if cat.strip().lower() in UNKNOWN_CATEGORY_NAMES:  # no category known: its labels are unknown, not false
+        labels = {a: v for a, v in labels.items() if not a.startswith(("cat_", "super_"))}
     labels.update(explicit)
     return {a: labels[a] for a in sorted(labels, key=ATTRIBUTE_INDEX.__getitem__)}
 
