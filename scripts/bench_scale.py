@@ -4,7 +4,8 @@
     python scripts/bench_scale.py --sizes 1000,100000 --repeat 9
     python scripts/bench_scale.py --pg postgresql://root@127.0.0.1:5432/test --db-max 100000
 
-Per size it prints, measured in this process (median of ``--repeat`` runs after one warm-up):
+Per size it prints, measured in this process (median of ``--repeat`` runs after one warm-up;
+``--stat min`` gives the fastest run instead, the figure to compare on a loaded machine):
 
 - **in-process top-5**: ``answer_from_scores(S, ..., top_k=5)`` on an ``[n, 47]`` float32 score matrix held
   row-major (as a store loads it) and column-major (a copy made once, as an in-process reader can keep it): from
@@ -52,6 +53,13 @@ QUERY = "a wooden chair with a soft seat, not metal"
 D_VIS = 8
 
 
+#: How the timed runs of one figure are summarised (``--stat``): the median, or the fastest run. On a machine that
+#: other jobs load, a sequence of many short numpy calls is preempted more often than one long call, so the median
+#: inflates the query time against its floor; the fastest of many runs is the figure to compare there.
+STAT: dict[str, Callable[[list[float]], float]] = {"median": statistics.median, "min": min}
+_stat = statistics.median
+
+
 def _median_ms(fn: Callable[[], Any], repeat: int) -> float:
     fn()  # warm-up
     times = []
@@ -59,7 +67,7 @@ def _median_ms(fn: Callable[[], Any], repeat: int) -> float:
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+    return 1e3 * _stat(times)
 
 
 def _probes() -> ProbeSet:
@@ -191,15 +199,19 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7, help="timed runs per figure (median)")
     ap.add_argument("--pg", default="postgresql://root@127.0.0.1:5432/test", help="PostgreSQL URL (a schema of its "
                     "own is made and dropped)")
+    ap.add_argument("--stat", choices=sorted(STAT), default="median",
+                    help="summary of the timed runs: median, or min (the fastest; for a loaded machine)")
     ap.add_argument("--db-max", type=int, default=10**9, help="largest size for the database parts")
     ap.add_argument("--sql-max", type=int, default=100_000, help="largest size for the in-SQL ranking")
     args = ap.parse_args()
+    global _stat
+    _stat = STAT[args.stat]
     sizes = [int(s) for s in args.sizes.split(",")]
     probes = _probes()
     pg, why = _pg_base(args.pg)
     if pg is None:
         print(f"PostgreSQL parts skipped: {why}")
-    print(f"query: {QUERY!r}; numpy {np.__version__}; times in ms, median of {args.repeat}")
+    print(f"query: {QUERY!r}; numpy {np.__version__}; times in ms, {args.stat} of {args.repeat}")
     print("| objects | top-5 row-major | floor row-major | top-5 col-major | floor col-major | ratio col-major "
           "| score all + rank | old full sort | search SQLite (read) | search PG in-process (read) | search PG in SQL "
           "| PG wide-table top-5 | ingest SQLite obj/s | ingest PG obj/s |")

@@ -210,7 +210,7 @@ def _blocked_top_k(
     tmp = np.empty_like(acc)
     mask = np.empty(acc.shape[0], dtype=bool)
     rows: list[np.ndarray] = []
-    reach = 0  # rows whose bound reaches t
+    bounds: list[np.ndarray] = []  # the bounds of those rows
     for start in range(0, n, block):
         stop = min(n, start + block)
         a, b, above = acc[: stop - start], tmp[: stop - start], mask[: stop - start]
@@ -230,8 +230,8 @@ def _blocked_top_k(
         hit = above.nonzero()[0]
         if hit.shape[0]:
             rows.append(hit + start)
-            reach += int(np.count_nonzero(a[hit] >= t))
-    if reach < k:
+            bounds.append(a[hit])
+    if not rows or int(np.count_nonzero(np.concatenate(bounds) >= t)) < k:  # fewer than k rows reach t
         return None
     cand = np.concatenate(rows)
     exact = _exact_scores(S[np.ix_(cand, np.asarray(idx))], range(m), coefs, ones)  # only the query's columns gathered
