@@ -57,7 +57,7 @@ D_VIS = 8
 #: other jobs load, a sequence of many short numpy calls is preempted more often than one long call, so the median
 #: inflates the query time against its floor; the fastest of many runs is the figure to compare there.
 STAT: dict[str, Callable[[list[float]], float]] = {"median": statistics.median, "min": min}
-_stat = statistics.median
+_stat: Callable[[list[float]], float] = statistics.median
 
 
 def _median_ms(fn: Callable[[], Any], repeat: int) -> float:
