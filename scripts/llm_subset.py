@@ -77,7 +77,7 @@ def evaluate(label: str, method: Any, rows: list[tuple[Any, str]], protocol: Pro
     n = len(rows)
     return {
         "method": label, "pairs": n,
-        **{k: round(100 * statistics.fmean(m[k] for m in metrics), 1) for k in ("p@1", "hit@5", "mrr")},
+        **{k: round(100 * statistics.fmean(m[src] for m in metrics), 1) for k, src in (("p@1", "P@1"), ("hit@5", "Hit@5"), ("mrr", "RR"))},
         "ms_per_query_mean": round(statistics.fmean(lat), 2), "ms_per_query_median": round(statistics.median(lat), 2),
         "llm_calls_per_query": round(calls / n, 2), "prompt_tokens_per_query": round(pt / n, 1),
         "completion_tokens_per_query": round(ct / n, 1), "unusable_answers": bad() - bad0,

@@ -308,3 +308,31 @@ def test_client_sums_the_servers_token_usage(server: FakeServer, tmp_path: Path)
     assert client.chat_text([{"role": "user", "content": "three"}]) == "ok"  # unusable counts add nothing
     assert (client.stats.calls, client.stats.cache_hits) == (3, 1)
     assert (client.stats.prompt_tokens, client.stats.completion_tokens) == (150, 10)
+
+
+def test_schema_style_falls_back_when_the_server_rejects_json_schema(server: FakeServer, tmp_path: Path) -> None:
+    """llama-cpp-python's server takes a schema only as ``{"type": "json_object", "schema": ...}`` and rejects
+    OpenAI's ``json_schema`` by name: the client switches once and keeps the other form."""
+    schema = {"type": "object", "properties": {"n": {"type": "integer"}}, "required": ["n"]}
+    rejected = json.dumps({"error": {"message": "Input should be 'text' or 'json_object'; input: 'json_schema'"}})
+    server.script(Reply(status=400, raw_body=rejected.encode()), Reply('{"n": 1}'), Reply('{"n": 2}'))
+    client = LLMClient(server.url, model="m", backoff_s=0.01, max_retries=0)
+    assert client.chat_json([{"role": "user", "content": "one"}], schema=schema) == {"n": 1}
+    assert client.chat_json([{"role": "user", "content": "two"}], schema=schema) == {"n": 2}
+    formats = [r["response_format"] for r in server.requests]
+    assert formats[0]["type"] == "json_schema" and formats[0]["json_schema"]["schema"] == schema
+    assert formats[1] == formats[2] == {"type": "json_object", "schema": schema}
+    assert client.schema_style == "json_object"
+
+
+def test_schema_style_is_fixed_when_named(server: FakeServer, monkeypatch: pytest.MonkeyPatch) -> None:
+    schema = {"type": "object", "properties": {"n": {"type": "integer"}}, "required": ["n"]}
+    server.script(Reply(status=400, raw_body=b'{"error": {"message": "json_schema not supported"}}'))
+    strict = LLMClient(server.url, model="m", max_retries=0, schema_style="json_schema")
+    with pytest.raises(LLMHTTPError, match="HTTP 400"):
+        strict.chat_json([{"role": "user", "content": "x"}], schema=schema)
+    monkeypatch.setenv("FRAME_LLM_BASE_URL", server.url)
+    monkeypatch.setenv("FRAME_LLM_SCHEMA_STYLE", "json_object")
+    assert LLMClient.from_config().schema_style == "json_object"
+    with pytest.raises(LLMConfigError, match="schema_style must be one of"):
+        LLMClient(server.url, schema_style="grammar")

@@ -39,14 +39,15 @@ def smollm2_url() -> Iterator[str]:
 
 def test_structured_decompositions_of_a_real_model_parse(smollm2_url: str) -> None:
     from frame_retrieval.queries import get_decomposer
-    from frame_retrieval.queries.llm_backend import DECOMPOSITION_SCHEMA, build_messages
+    from frame_retrieval.queries.llm_backend import DECOMPOSITION_CHECK_SCHEMA, build_messages
 
     client = LLMClient(smollm2_url, model="smollm2-135m", timeout_s=120, max_retries=1)
     dec = get_decomposer("llm", client=client, cache_dir=False, structured=True)
     queries = ["the tall metal storage furniture", "a chair upholstered in fabric", "a wooden table, not metal"]
     for q in queries:
         raw = dec.answer(q)
-        assert schema_errors(raw, DECOMPOSITION_SCHEMA) == [], raw  # the grammar kept the answer in the schema
+        # the grammar kept keys and types in the schema (numeric bounds are not enforced by llama.cpp; clipped)
+        assert schema_errors(raw, DECOMPOSITION_CHECK_SCHEMA) == [], raw
         d = dec.decompose(q)
         assert set(d.weights) <= set(ATTRIBUTES) and all(0 < w <= 1 for w in d.weights.values())
     assert client.stats.calls >= len(queries)

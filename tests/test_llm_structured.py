@@ -77,9 +77,9 @@ def test_structured_decomposer(server: FakeServer, tmp_path: Path, monkeypatch: 
     rf = server.requests[0]["response_format"]
     assert rf["type"] == "json_schema" and rf["json_schema"]["schema"] == DECOMPOSITION_SCHEMA
     assert rf["json_schema"]["strict"] is False  # optional attribute keys
-    # an attribute weight above 1 breaks the schema: asked again
+    # a weight that is not a number breaks the schema: asked again (one above 1 is clipped, the next test)
     server.requests.clear()
-    server.script(Reply(json.dumps({"weights": {"cat_table": 3}})), Reply(good))
+    server.script(Reply(json.dumps({"weights": {"cat_table": "high"}})), Reply(good))
     assert dec.decompose("a wooden table ").weights["cat_table"] == 1.0
     assert len(server.requests) == 2
     # the environment switch; off by default (plain json_object, as before)
@@ -91,3 +91,14 @@ def test_structured_decomposer(server: FakeServer, tmp_path: Path, monkeypatch: 
     server.requests.clear()
     get_decomposer("llm", base_url=server.url, model="m", cache_dir=False).decompose("a chair")
     assert server.requests[0]["response_format"]["type"] == "json_schema"
+
+
+def test_decomposer_accepts_out_of_range_weights_and_clips_them(server: FakeServer, tmp_path: Path) -> None:  # noqa: F811
+    """llama.cpp's grammars keep keys and types but not numeric bounds: a weight of 3 is a usable answer, clipped."""
+    server.script(Reply(json.dumps({"weights": {"cat_chair": 3, "mat_wood": 0.5}, "exclusions": {"mat_metal": 2}})))
+    dec = get_decomposer("llm", base_url=server.url, model="m", cache_dir=False, structured=True, backoff_s=0.01)
+    d = dec.decompose("a wooden chair, not metal")
+    assert d.weights == {"cat_chair": 1.0, "mat_wood": 0.5} and d.exclusions == {"mat_metal": 1.0}
+    assert len(server.requests) == 1  # accepted on the first answer, not asked again
+    sent = server.requests[0]["response_format"]["json_schema"]["schema"]
+    assert sent["properties"]["weights"]["properties"]["cat_chair"]["maximum"] == 1  # the request keeps the bounds

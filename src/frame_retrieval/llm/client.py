@@ -26,6 +26,8 @@ from frame_retrieval.llm.cache import JsonCache, default_cache_dir, stable_hash
 
 logger = logging.getLogger(__name__)
 
+#: How a JSON schema travels in ``response_format`` (see :class:`LLMClient`).
+SCHEMA_STYLES = ("auto", "json_schema", "json_object")
 DEFAULT_MODEL = "gpt-4o-mini"  # the paper's decomposition model (appendix A)
 ENV_BASE_URL = ("FRAME_LLM_BASE_URL", "OPENAI_BASE_URL")
 ENV_MODEL = ("FRAME_LLM_MODEL",)
@@ -105,6 +107,11 @@ class LLMClient:
         max_retries: extra attempts after the first on 429/5xx/timeouts/connection errors.
         cache_dir: where to cache answers (None: no cache). See :meth:`from_config` for the default location.
         backoff_s: first retry delay; doubles each retry (a ``Retry-After`` header, capped at 30 s, wins).
+        schema_style: how a JSON schema is sent: ``"json_schema"`` (OpenAI's ``{"type": "json_schema",
+            "json_schema": {...}}``, also llama.cpp's C++ server), ``"json_object"`` (``{"type": "json_object",
+            "schema": {...}}``, what llama-cpp-python's server takes), or ``"auto"`` (default; the environment's
+            ``FRAME_LLM_SCHEMA_STYLE`` in :meth:`from_config`): OpenAI's form first, and the other one for the rest of
+            the client's life when a server rejects it by name.
     """
 
     def __init__(
@@ -116,7 +123,11 @@ class LLMClient:
         max_retries: int = 3,
         cache_dir: str | os.PathLike[str] | None = None,
         backoff_s: float = 1.0,
+        schema_style: str = "auto",
     ) -> None:
+        if schema_style not in SCHEMA_STYLES:
+            raise LLMConfigError(f"schema_style must be one of {', '.join(SCHEMA_STYLES)}; got {schema_style!r}.")
+        self.schema_style = schema_style
         if not base_url or not str(base_url).startswith(("http://", "https://")):
             raise LLMConfigError(
                 f"LLM base URL must start with http:// or https://; got {base_url!r}. "
@@ -178,6 +189,7 @@ class LLMClient:
             max_retries=max_retries,
             cache_dir=cdir,
             backoff_s=backoff_s,
+            schema_style=os.environ.get("FRAME_LLM_SCHEMA_STYLE", "").strip().lower() or "auto",
         )
 
     # ------------------------------------------------------------------------------------------------------------
@@ -189,7 +201,9 @@ class LLMClient:
         body: dict[str, Any] = {"model": self.model, "messages": messages, "temperature": temperature}
         if max_tokens is not None:
             body["max_tokens"] = int(max_tokens)
-        if schema is not None:
+        if schema is not None and self.schema_style == "json_object":
+            body["response_format"] = {"type": "json_object", "schema": dict(schema)}
+        elif schema is not None:
             body["response_format"] = {"type": "json_schema",
                                        "json_schema": {"name": schema_name, "schema": dict(schema), "strict": strict}}
         elif json_mode:
@@ -273,7 +287,17 @@ class LLMClient:
                 self.last_response = LLMResponse(text=hit["text"], raw=hit.get("raw", {}), latency_s=0.0, cached=True, attempts=0)
                 return self.last_response
         t0 = time.perf_counter()
-        raw, attempts = self._post(body)
+        try:
+            raw, attempts = self._post(body)
+        except LLMHTTPError as exc:
+            if schema is None or self.schema_style != "auto" or "json_schema" not in str(exc):
+                raise
+            logger.warning("%s rejects response_format json_schema; sending the schema as json_object + schema from "
+                           "now on (FRAME_LLM_SCHEMA_STYLE=json_object skips this first try)", self.url)
+            self.schema_style = "json_object"
+            body = self._body(messages, max_tokens, temperature, json_mode, schema, schema_name, strict)
+            t0 = time.perf_counter()
+            raw, attempts = self._post(body)
         latency = time.perf_counter() - t0
         self.stats.calls += 1
         self.stats.latencies_s.append(latency)
@@ -309,11 +333,13 @@ class LLMClient:
         schema: Mapping[str, Any] | None = None,
         schema_name: str = "answer",
         strict: bool = True,
+        check_schema: Mapping[str, Any] | None = None,
     ) -> dict[str, Any]:
         """A JSON object answer (``response_format`` ``json_object``, or ``json_schema`` with ``schema``).
 
         With a ``schema`` the answer is also checked against it (:func:`schema_errors`, the subset of JSON Schema
-        that structured output uses). Malformed JSON, a non-object or an answer outside the schema is asked for
+        that structured output uses), or against ``check_schema`` when given (e.g. the schema without numeric bounds
+        that the caller clips itself: llama.cpp's grammars enforce types and keys, not ``minimum``/``maximum``). Malformed JSON, a non-object or an answer outside the schema is asked for
         again ``json_retries`` times (bypassing the cache), then raises :class:`LLMResponseError`. Only a valid
         answer is cached.
         """
@@ -322,7 +348,8 @@ class LLMClient:
             resp = self.chat(messages, max_tokens=max_tokens, temperature=temperature, json_mode=True,
                              use_cache=attempt == 0, schema=schema, schema_name=schema_name, strict=strict)
             obj = parse_json_object(resp.text)
-            problems = schema_errors(obj, schema) if obj is not None and schema is not None else []
+            check = check_schema if check_schema is not None else schema
+            problems = schema_errors(obj, check) if obj is not None and check is not None else []
             if obj is not None and not problems:
                 self.store(messages, resp, max_tokens, temperature, json_mode=True, schema=schema,
                            schema_name=schema_name, strict=strict)

@@ -76,9 +76,9 @@ Answer as JSON: {{"weights": {{"attribute_name": weight, ...}}, "exclusions": {{
 PROMPT_HASH = hashlib.sha256((SYSTEM_PROMPT + "\n" + USER_TEMPLATE).encode("utf-8")).hexdigest()[:16]
 
 
-def _weights_schema() -> dict[str, Any]:
-    return {"type": "object", "additionalProperties": False,
-            "properties": {a: {"type": "number", "minimum": 0, "maximum": 1} for a in ATTRIBUTE_INDEX}}
+def _weights_schema(bounded: bool = True) -> dict[str, Any]:
+    value: dict[str, Any] = {"type": "number", "minimum": 0, "maximum": 1} if bounded else {"type": "number"}
+    return {"type": "object", "additionalProperties": False, "properties": {a: dict(value) for a in ATTRIBUTE_INDEX}}
 
 
 #: The answer's JSON schema, sent as ``response_format`` ``json_schema`` when the decomposer is ``structured``
@@ -88,6 +88,14 @@ DECOMPOSITION_SCHEMA: dict[str, Any] = {
     "properties": {"weights": _weights_schema(), "exclusions": _weights_schema(), "rationale": {"type": "string"}},
     "required": ["weights"],
     "additionalProperties": False,
+}
+#: What an answer is checked against: the same keys and types, no numeric bounds. Weights outside [0, 1] are clipped
+#: by :func:`project_answer` (llama.cpp's grammars enforce keys and types but not ``minimum``/``maximum``, so a small
+#: model answers 2 or 3 now and then; that is a usable answer, not a failed one).
+DECOMPOSITION_CHECK_SCHEMA: dict[str, Any] = {
+    **DECOMPOSITION_SCHEMA,
+    "properties": {"weights": _weights_schema(False), "exclusions": _weights_schema(False),
+                   "rationale": {"type": "string"}},
 }
 
 
@@ -214,7 +222,8 @@ class LLMDecomposer:
         try:
             obj = self.client.chat_json(build_messages(text), max_tokens=self.max_tokens, json_retries=1,
                                         schema=DECOMPOSITION_SCHEMA if self.structured else None,
-                                        schema_name="frame_decomposition", strict=False)
+                                        schema_name="frame_decomposition", strict=False,
+                                        check_schema=DECOMPOSITION_CHECK_SCHEMA if self.structured else None)
         except LLMResponseError as exc:
             raise LLMResponseError(f"LLM decomposition of {text!r} failed: {exc}") from exc
         if self.cache is not None:
