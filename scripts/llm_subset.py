@@ -1,12 +1,13 @@
 """The LLM methods end to end against a real OpenAI-compatible endpoint, on a fixed subset of a protocol's test split.
 
-Not a test: a measurement that prints, per method, P@1 / Hit@5 / MRR on the subset, latency per query (everything the
-method does for one query: decomposition or LLM calls plus scoring), LLM calls and tokens per query (the server's
+Not a test: a measurement that prints, per method, P@1 / Hit@5 / MRR on the subset, latency per query as ``frame
+bench`` reports it (the method's decomposition plus scoring, LLM calls included; a FRAME scene's score cache is
+built at ingestion, outside it) and the wall time of the whole ranking call beside it, LLM calls and tokens per query (the server's
 ``usage`` figures), and how many answers were unusable (the LLM baselines then keep their retrieval stage's order;
 the ``llm`` decomposer then yields an empty decomposition).
 
 The subset: the ``--pairs`` rows drawn by ``random.Random("frame-llm-subset:<seed>").sample`` from the test split's
-(pair, query form) rows, evaluated in protocol order (rows of one scene together, so a server's prompt cache sees
+(pair, query form) rows (with ``--scenes K``, of its first K scenes only), evaluated in protocol order (rows of one scene together, so a server's prompt cache sees
 one scene's object list in a row). FRAME variants run twice on the same probes: with the offline lexicon
 decomposition and with the ``llm`` decomposer (structured output, :data:`DECOMPOSITION_SCHEMA`).
 
@@ -40,9 +41,12 @@ from frame_retrieval.protocol import Protocol
 from frame_retrieval.queries import Decomposition, get_decomposer
 
 
-def subset_rows(protocol: Protocol, n: int, seed: int) -> list[tuple[Any, str]]:
-    """``n`` (pair, query id) rows of the test split, drawn with a fixed seed, in protocol order."""
-    rows = [(p, q) for p in protocol.pairs("test") for q in p.query_ids]
+def subset_rows(protocol: Protocol, n: int, seed: int, scenes: int | None = None) -> list[tuple[Any, str]]:
+    """``n`` (pair, query id) rows of the test split (of its first ``scenes`` scenes when given), drawn with a fixed
+    seed, in protocol order."""
+    keep_scenes = set(protocol.splits["test"][:scenes]) if scenes else None
+    rows = [(p, q) for p in protocol.pairs("test") if keep_scenes is None or p.scene_id in keep_scenes
+            for q in p.query_ids]
     if n >= len(rows):
         return rows
     keep = sorted(random.Random(f"frame-llm-subset:{seed}").sample(range(len(rows)), n))
@@ -59,13 +63,14 @@ def evaluate(label: str, method: Any, rows: list[tuple[Any, str]], protocol: Pro
     """Rank every row with ``method``; P@1 etc., latency and token figures for the summary."""
     calls0, pt0, ct0 = _usage(client)
     bad0 = bad()
-    metrics, lat = [], []
+    metrics, lat, own = [], [], []
     for i, (pair, qid) in enumerate(rows):
         sc = scene(pair.scene_id)
         text = protocol.query(qid).text
         t0 = time.perf_counter()
         rr = method.rank(sc, text, pair.composition)
         lat.append((time.perf_counter() - t0) * 1e3)
+        own.append(rr.decompose_ms + rr.score_ms)
         drop = set(pair.unknown)
         ranked = [o for o in rr.object_ids if o not in drop]
         row = make_row(pair.scene_id, pair.composition, pair.cls, qid, ranked, pair.targets, rr.decompose_ms,
@@ -78,7 +83,8 @@ def evaluate(label: str, method: Any, rows: list[tuple[Any, str]], protocol: Pro
     return {
         "method": label, "pairs": n,
         **{k: round(100 * statistics.fmean(m[src] for m in metrics), 1) for k, src in (("p@1", "P@1"), ("hit@5", "Hit@5"), ("mrr", "RR"))},
-        "ms_per_query_mean": round(statistics.fmean(lat), 2), "ms_per_query_median": round(statistics.median(lat), 2),
+        "ms_per_query_mean": round(statistics.fmean(own), 2), "ms_per_query_median": round(statistics.median(own), 2),
+        "wall_ms_per_query_mean": round(statistics.fmean(lat), 2),
         "llm_calls_per_query": round(calls / n, 2), "prompt_tokens_per_query": round(pt / n, 1),
         "completion_tokens_per_query": round(ct / n, 1), "unusable_answers": bad() - bad0,
     }
@@ -89,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--protocol", required=True, help="a protocol folder (a k-fold protocol's foldK folder works)")
     ap.add_argument("--pairs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scenes", type=int, help="draw from the first K test scenes only (a server's prompt cache then "
+                    "reuses a scene's object list from one query to the next)")
     ap.add_argument("--methods", default="frame-vis,cg-llm,bbq,embodiedrag,hovsg")
     ap.add_argument("--probes-dir", type=Path, help="probe cache of a bench run (default OUT/probes)")
     ap.add_argument("--out", type=Path, required=True)
@@ -104,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     if protocol.memory_root is None:
         raise SystemExit(f"The protocol in {args.protocol} records no memory root; rebuild it (frame protocol build).")
     store = open_reader(protocol.memory_root)
-    rows = subset_rows(protocol, args.pairs, args.seed)
+    rows = subset_rows(protocol, args.pairs, args.seed, args.scenes)
     args.out.mkdir(parents=True, exist_ok=True)
     scenes: dict[str, Any] = {}
 
@@ -158,9 +166,10 @@ def main(argv: list[str] | None = None) -> int:
                                         lambda m=method: int(getattr(m, "n_fallbacks_", 0))))
             print(json.dumps(summary[-1]), file=sys.stderr)
     meta = {"protocol": str(Path(args.protocol).resolve()), "pairs": len(rows), "seed": args.seed,
+            "scenes": sorted({p.scene_id for p, _ in rows}),
             "endpoint": client.base_url, "model": client.model, "synthetic": bool(protocol.synthetic)}
     (args.out / "summary.json").write_text(json.dumps({"meta": meta, "methods": summary}, indent=1) + "\n")
-    cols = ["p@1", "hit@5", "mrr", "ms_per_query_median", "llm_calls_per_query", "prompt_tokens_per_query",
+    cols = ["p@1", "hit@5", "mrr", "ms_per_query_median", "wall_ms_per_query_mean", "llm_calls_per_query", "prompt_tokens_per_query",
             "completion_tokens_per_query", "unusable_answers"]
     print(f"{len(rows)} query-scene pairs of {args.protocol} (seed {args.seed}); model {client.model} at "
           f"{client.base_url}{'; synthetic world' if protocol.synthetic else ''}")
