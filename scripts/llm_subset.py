@@ -139,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         llm_dec = get_decomposer("llm", client=client, cache_dir=False, structured=True)
         summary: list[dict[str, Any]] = []
+        done = 0
         for name in [m.strip() for m in args.methods.split(",") if m.strip()]:
             print(f"{name}: fit", file=sys.stderr)
             method = get_method(name).fit(train)
@@ -164,7 +165,9 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 summary.append(evaluate(name, method, rows, protocol, scene, client,
                                         lambda m=method: int(getattr(m, "n_fallbacks_", 0))))
-            print(json.dumps(summary[-1]), file=sys.stderr)
+            for entry in summary[done:]:
+                print(json.dumps(entry), file=sys.stderr)
+            done = len(summary)
     meta = {"protocol": str(Path(args.protocol).resolve()), "pairs": len(rows), "seed": args.seed,
             "scenes": sorted({p.scene_id for p, _ in rows}),
             "endpoint": client.base_url, "model": client.model, "synthetic": bool(protocol.synthetic)}
