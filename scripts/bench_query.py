@@ -76,7 +76,7 @@ def main() -> None:
     ap.add_argument("--probes", default=None, help="use these trained probes instead of random ones")
     args = ap.parse_args()
 
-    from frame_retrieval.queries.base import get_decomposer
+    from frame_retrieval.queries.factory import get_decomposer
 
     dec = get_decomposer("lexicon")
     report = None

@@ -43,7 +43,7 @@ from frame_retrieval.memory.db import DbStore
 from frame_retrieval.memory.model import ObjectNode, Scene
 from frame_retrieval.probes.cache import compute_cache
 from frame_retrieval.probes.model import ProbeSet
-from frame_retrieval.queries.base import get_decomposer
+from frame_retrieval.queries.factory import get_decomposer
 from frame_retrieval.retrieval import answer_from_scores, rank, score_objects, usable_terms
 from frame_retrieval.search import memory_scores, search_in_sql, search_scores
 from frame_retrieval.vocab import ATTRIBUTES

@@ -32,7 +32,7 @@ from frame_retrieval.memory.db import (
 )
 from frame_retrieval.probes import ProbeSet
 from frame_retrieval.protocol import Protocol, build_protocol
-from frame_retrieval.queries.base import get_decomposer
+from frame_retrieval.queries.factory import get_decomposer
 from frame_retrieval.retrieval import query_memory, retrieve
 from frame_retrieval.service import create_app
 from frame_retrieval.vocab import ATTRIBUTES

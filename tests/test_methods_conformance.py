@@ -80,21 +80,6 @@ class LinearTower:
         return l2_normalize(self.base.encode(texts) @ self.W)
 
 
-class StubDecomposer:
-    """Fallback when the queries package is not importable: weight 1.0 on every toy word found in the text."""
-
-    name = "stub"
-
-    def decompose(self, text: str) -> Any:
-        @dataclass(frozen=True)
-        class _D:
-            weights: dict[str, float]
-            exclusions: dict[str, float]
-
-        words = set(text.lower().replace(",", " ").split())
-        return _D({a: 1.0 for a, w in TOY_WORDS.items() if w in words}, {})
-
-
 class ToyLLM:
     """A deterministic in-process stand-in for the ``"llm"`` resource (the LLM baselines' chat client).
 
@@ -116,13 +101,8 @@ class ToyLLM:
 
 
 def toy_decomposer() -> Any:
-    try:
-        from frame_retrieval.queries import get_decomposer  # type: ignore[attr-defined]
-    except ImportError:
-        try:
-            from frame_retrieval.queries.base import get_decomposer
-        except ImportError:
-            return StubDecomposer()
+    from frame_retrieval.queries import get_decomposer
+
     return get_decomposer("lexicon")
 
 

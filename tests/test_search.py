@@ -21,7 +21,8 @@ from frame_retrieval.memory.db import open_reader
 from frame_retrieval.probes import ProbeSet
 from frame_retrieval.probes.pipeline import cache_memory
 from frame_retrieval.protocol import Protocol
-from frame_retrieval.queries.base import Decomposition, get_decomposer
+from frame_retrieval.queries.base import Decomposition
+from frame_retrieval.queries.factory import get_decomposer
 from frame_retrieval.retrieval import query_memory, retrieve
 from frame_retrieval.search import search_memory, search_scores
 from test_memory_readers import database_copy, random_probes

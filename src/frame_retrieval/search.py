@@ -214,7 +214,7 @@ def search_memory(
 
     from frame_retrieval.memory.db import open_reader
     from frame_retrieval.probes.model import ProbeSet
-    from frame_retrieval.queries.base import get_decomposer
+    from frame_retrieval.queries.factory import get_decomposer
     from frame_retrieval.retrieval import carried_note
 
     decomposer = get_decomposer(backend, **dict(decomposer_config or {}))  # a bad backend/endpoint fails first

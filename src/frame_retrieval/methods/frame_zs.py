@@ -14,8 +14,8 @@ size, roughness, metallicity,          ``a photo of a/an <attribute> object``   
 articulatability
 =====================================  ==========================================  ===============================
 
-The category nouns are the protocol's head nouns (:data:`frame_retrieval.protocol.paraphrase.HEAD_NOUNS`); the
-plural ``shelves`` takes no article. No room prompt is used.
+The category nouns are the vocabulary's head nouns (:data:`frame_retrieval.vocab.HEAD_NOUNS`, the plain name of
+each category); the plural ``shelves`` takes no article. No room prompt is used.
 
 score(o, q) = sum_a w_a s_a(o) / sum_a w_a with s_a(o) = cos(l2norm(e_vis(o)), T(tau(a))), exactly FRAME's rule
 (:func:`frame_retrieval.retrieval.score_objects`), including our negation extension (an excluded attribute counts
@@ -36,9 +36,8 @@ from frame_retrieval.memory.model import Scene
 from frame_retrieval.methods._baselines import SceneCache, finish, l2_rows, object_array, resource
 from frame_retrieval.methods.base import RankResult, TrainingData, check_is_fitted
 from frame_retrieval.methods.registry import ATTRIBUTE_COMPOSITIONAL, register
-from frame_retrieval.protocol.paraphrase import HEAD_NOUNS
 from frame_retrieval.retrieval import score_objects
-from frame_retrieval.vocab import ATTRIBUTES, FAMILY_OF
+from frame_retrieval.vocab import ATTRIBUTES, FAMILY_OF, HEAD_NOUNS
 
 logger = logging.getLogger(__name__)
 

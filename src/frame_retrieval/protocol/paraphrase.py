@@ -28,7 +28,7 @@ import zlib
 from dataclasses import dataclass
 from typing import Final, Literal
 
-from frame_retrieval.vocab import COMPOSITIONS, FAMILY_OF, Composition
+from frame_retrieval.vocab import COMPOSITIONS, FAMILY_OF, HEAD_NOUNS, Composition, HeadNoun
 
 logger = logging.getLogger(__name__)
 
@@ -44,57 +44,6 @@ FORMS_PER_CLASS: Final[dict[str, tuple[int, int]]] = {
     "C5": (7, 3),
     "C6": (7, 3),
 }
-
-NounKind = Literal["count", "mass", "plural"]
-
-
-@dataclass(frozen=True)
-class HeadNoun:
-    """The fixed head noun of a category attribute.
-
-    Attributes:
-        text: the noun phrase, used verbatim in every request.
-        kind: ``"count"`` (a chair), ``"mass"`` (a piece of storage furniture) or ``"plural"`` (some shelves).
-    """
-
-    text: str
-    kind: NounKind = "count"
-
-
-#: category attribute -> head noun. Super categories use HSSD's super-category noun.
-HEAD_NOUNS: Final[dict[str, HeadNoun]] = {
-    "cat_chair": HeadNoun("chair"),
-    "cat_table": HeadNoun("table"),
-    "cat_picture": HeadNoun("picture"),
-    "cat_couch": HeadNoun("couch"),
-    "cat_cabinet": HeadNoun("cabinet"),
-    "cat_ceiling_lamp": HeadNoun("ceiling lamp"),
-    "cat_chest_of_drawers": HeadNoun("chest of drawers"),
-    "cat_mirror": HeadNoun("mirror"),
-    "cat_bed": HeadNoun("bed"),
-    "cat_potted_plant": HeadNoun("potted plant"),
-    "cat_shelves": HeadNoun("shelves", "plural"),
-    "cat_table_lamp": HeadNoun("table lamp"),
-    "cat_stool": HeadNoun("stool"),
-    "cat_curtain": HeadNoun("curtain"),
-    "cat_counter": HeadNoun("counter"),
-    "cat_wardrobe": HeadNoun("wardrobe"),
-    "cat_floor_lamp": HeadNoun("floor lamp"),
-    "cat_wall_lamp": HeadNoun("wall lamp"),
-    "cat_carpet": HeadNoun("carpet"),
-    "super_storage_furniture": HeadNoun("storage furniture", "mass"),
-    "super_seating_furniture": HeadNoun("seating furniture", "mass"),
-    "super_decor": HeadNoun("decor", "mass"),
-    "super_lighting": HeadNoun("lighting fixture"),
-    "super_support_furniture": HeadNoun("support furniture", "mass"),
-    "super_floor_covering": HeadNoun("floor covering"),
-    "super_sleeping_furniture": HeadNoun("sleeping furniture", "mass"),
-    "super_plant": HeadNoun("plant"),
-    "super_mirror": HeadNoun("mirror"),
-    "super_curtain": HeadNoun("curtain"),
-    "super_bathroom_fixtures": HeadNoun("bathroom fixture"),
-}
-
 
 @dataclass(frozen=True)
 class SurfaceForms:

@@ -16,15 +16,8 @@ Example::
 
 from __future__ import annotations
 
-from frame_retrieval.queries.base import (
-    BACKENDS,
-    NOTE_NOTHING_RECOGNISED,
-    NOTE_ONLY_EXCLUSIONS,
-    Decomposer,
-    Decomposition,
-    get_decomposer,
-    list_decomposers,
-)
+from frame_retrieval.queries.base import NOTE_NOTHING_RECOGNISED, NOTE_ONLY_EXCLUSIONS, Decomposer, Decomposition
+from frame_retrieval.queries.factory import BACKENDS, get_decomposer, list_decomposers
 from frame_retrieval.queries.lexicon import LexiconDecomposer, lexicon_decompose, tokenize
 from frame_retrieval.queries.oracle import OracleDecomposer
 

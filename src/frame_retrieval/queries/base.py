@@ -5,7 +5,8 @@ A decomposition maps a query text to sparse attribute weights ``w(q)`` over the 
 preferred, 0.3-0.5 weakly preferred, irrelevant attributes omitted. ``exclusions`` (negated attributes) are our
 extension; the score rule applies them as ``1 - s_a`` with their weight and is unchanged when there are none.
 
-This module is numpy-free and imports no backend: :func:`get_decomposer` imports the chosen one lazily.
+This module is numpy-free and imports no backend (the backends import it); the factory that builds a backend by
+name, :func:`frame_retrieval.queries.factory.get_decomposer`, lives apart so that no import runs in a circle.
 """
 
 from __future__ import annotations
@@ -113,44 +114,3 @@ class Decomposer(Protocol):
     def decompose_many(self, texts: Iterable[str]) -> list[Decomposition]:
         """Decompose several queries, in order."""
         ...
-
-
-BACKENDS: tuple[str, ...] = ("lexicon", "target", "llm", "oracle")
-
-
-def list_decomposers() -> tuple[str, ...]:
-    """The registered backend names."""
-    return BACKENDS
-
-
-def get_decomposer(name: str, **config: Any) -> Decomposer:
-    """Build a decomposer by name.
-
-    Args:
-        name: ``"lexicon"`` (embedded default, offline), ``"target"`` (the lexicon with target-phrase rules for free
-            descriptions, offline), ``"llm"`` (OpenAI-compatible endpoint) or ``"oracle"``
-            (a composition name -> weight 1.0 on its attributes).
-        **config: passed to the backend's constructor (e.g. ``base_url``, ``model``, ``cache_dir`` for ``"llm"``).
-
-    Raises:
-        ValueError: for an unknown name, with a close-match suggestion and the valid names.
-    """
-    if name == "lexicon":
-        from frame_retrieval.queries.lexicon import LexiconDecomposer
-
-        return LexiconDecomposer(**config)
-    if name == "target":
-        from frame_retrieval.queries.target import TargetDecomposer
-
-        return TargetDecomposer(**config)
-    if name == "llm":
-        from frame_retrieval.queries.llm_backend import LLMDecomposer
-
-        return LLMDecomposer(**config)
-    if name == "oracle":
-        from frame_retrieval.queries.oracle import OracleDecomposer
-
-        return OracleDecomposer(**config)
-    close = difflib.get_close_matches(str(name), BACKENDS, n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise ValueError(f"Unknown decomposer {name!r}.{hint} Available: {', '.join(BACKENDS)}.")

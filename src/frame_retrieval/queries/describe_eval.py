@@ -245,7 +245,7 @@ def evaluate_file(
         frame_retrieval.llm.LLMError: when ``llm`` is asked for explicitly and fails.
     """
     from frame_retrieval.llm import LLMConfigError
-    from frame_retrieval.queries.base import get_decomposer
+    from frame_retrieval.queries.factory import get_decomposer
 
     items = load_descriptions(path, split=split)
     explicit = backends is not None

@@ -125,7 +125,7 @@ def evaluate_protocol(directory: str | Path, backend: str = "lexicon", **config:
     """:func:`evaluate_decomposer` of backend ``backend`` on the protocol at ``directory``."""
     if backend == "oracle":
         raise ValueError("The oracle decomposer takes composition names, not query texts; evaluate 'lexicon' or 'llm'.")
-    from frame_retrieval.queries.base import get_decomposer
+    from frame_retrieval.queries.factory import get_decomposer
 
     return evaluate_decomposer(load_protocol_queries(directory), get_decomposer(backend, **config))
 

@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
-from frame_retrieval.queries.base import BACKENDS, Decomposer, Decomposition
+from frame_retrieval.queries.base import Decomposer, Decomposition
+from frame_retrieval.queries.factory import BACKENDS
 
 logger = logging.getLogger(__name__)
 
@@ -453,7 +454,7 @@ class FrameService:
     def decomposer(self, backend: str | None = None) -> Decomposer:
         """The decomposer of ``backend`` (default: the service's), built once and reused."""
         from frame_retrieval.llm import LLMConfigError
-        from frame_retrieval.queries.base import get_decomposer
+        from frame_retrieval.queries.factory import get_decomposer
 
         name = self._check_backend(backend if backend is not None else self.default_backend)
         with self._lock:
