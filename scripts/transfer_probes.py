@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from frame_retrieval.methods.base import TrainingData
-from frame_retrieval.methods.frame import FrameRetriever
+from frame_retrieval.methods.frame import FrameRetriever, probe_needs
 from frame_retrieval.methods.registry import ATTRIBUTE_COMPOSITIONAL, register
 
 
@@ -35,7 +35,7 @@ class FixedProbesFrame(FrameRetriever):
         from frame_retrieval.queries import get_decomposer
 
         self.probes_ = ProbeSet.load(self.probes_dir)
-        shared = train.resources.get("decomposer")
+        shared = train.resources.decomposer
         self.decomposer_ = shared if shared is not None and getattr(shared, "name", "") == "lexicon" else \
             get_decomposer("lexicon")
         self.columns_ = list(self.probes_.attributes)
@@ -59,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         tag, _, d = spec.partition("=")
         name = f"frame-t-{tag}"
         register(name, lambda _n=name, **kw: FixedProbesFrame(name=_n, **kw), group=ATTRIBUTE_COMPOSITIONAL,
-                 paper_name=name, description=f"FRAME-T with fixed probes from {d}", replace=True)
+                 paper_name=name, description=f"FRAME-T with fixed probes from {d}", needs=probe_needs("t"),
+                 input_kind="text-only", replace=True)
         kwargs[name] = {"probes_dir": str(Path(d).resolve())}
         names.append(name)
     names += [m for m in args.methods.split(",") if m]

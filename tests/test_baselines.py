@@ -6,10 +6,12 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from tests._toy import Toy, build_toy
 
 from frame_retrieval.encoders import HashingTextEncoder, l2_normalize
 from frame_retrieval.memory.model import ObjectNode, Scene
@@ -23,13 +25,12 @@ from frame_retrieval.methods._baselines import (
     sample_epoch,
 )
 from frame_retrieval.methods.base import TrainingData
-from frame_retrieval.methods.biencoder import BiEncoder, train_config
+from frame_retrieval.methods.biencoder import BiEncoder
 from frame_retrieval.methods.crossencoder import CrossEncoder
 from frame_retrieval.methods.frame_zs import ATTRIBUTE_PROMPTS, FrameZeroShot, attribute_prompt
 from frame_retrieval.methods.registry import get_method
 from frame_retrieval.methods.zs_vc import RRF_K, ranks_of, rrf
 from frame_retrieval.vocab import ATTRIBUTES
-from test_methods_conformance import Toy, build_toy
 
 
 @pytest.fixture(scope="module")
@@ -261,11 +262,27 @@ def test_collect_units_follows_the_protocol_training_pairs(toy: Toy) -> None:
 
 
 def test_epochs_default_and_override(toy: Toy) -> None:
+    """Precedence: the method's own epochs > the run's setting > the paper's default (methods/settings.py)."""
     m = BiEncoder()
-    assert train_config(m, toy.training_data(epochs=None)).epochs == 60
-    assert train_config(m, toy.training_data(epochs=3)).epochs == 3
+    assert m.train_config(toy.training_data(epochs=None)).epochs == 60
+    assert m.train_config(toy.training_data(epochs=3)).epochs == 3
+    own = BiEncoder(epochs=5)
+    assert own.train_config(toy.training_data(epochs=3)).epochs == 5 and own.epochs == 5
+    assert own.train_config(toy.training_data(epochs=None)).epochs == 5
     with pytest.raises(ValueError, match="epochs must be an integer"):
-        train_config(m, replace(toy.training_data(), config={"epochs": 0}))
+        replace(toy.training_data(), config={"epochs": 0})  # the run setting is checked once, on construction
+    with pytest.raises(ValueError, match="its epochs argument"):
+        BiEncoder(epochs=0).train_config(toy.training_data())
+
+
+def test_frame_probe_epochs_follow_the_same_precedence(toy: Toy, tmp_path: Path) -> None:
+    """FRAME's probes: its own epochs, else the run's, else ProbeConfig's 80; 0 is refused, not ignored."""
+    from frame_retrieval.methods.frame import FrameRetriever
+
+    assert FrameRetriever(epochs=1).fit(toy.training_data(epochs=2, probes_dir=tmp_path)).probes_.config.epochs == 1
+    assert FrameRetriever().fit(toy.training_data(epochs=2, probes_dir=tmp_path)).probes_.config.epochs == 2
+    with pytest.raises(ValueError, match="epochs must be an integer"):
+        FrameRetriever(epochs=0).fit(toy.training_data(epochs=2))
 
 
 def test_variants_read_the_caption_array() -> None:

@@ -1,4 +1,5 @@
-"""`frame bench` with no data argument: reuse of the default world and protocol in $FRAME_HOME, and staleness."""
+"""`frame bench`'s world and protocol (bench.inputs.resolve_protocol): reuse of the default world and protocol in
+$FRAME_HOME, staleness, and the seed of a --world protocol."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from frame_retrieval.cli import bench_cmd
+from frame_retrieval.bench.inputs import resolve_protocol
 
 
 @pytest.fixture()
@@ -23,11 +24,11 @@ def home(tmp_path: Path, small_world: Path, monkeypatch: pytest.MonkeyPatch) -> 
 def test_reuses_world_and_protocol(home: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     calls: list[Any] = []
     monkeypatch.setattr("frame_retrieval.world.build.build_world", lambda *a, **k: calls.append(a))
-    proto = bench_cmd.ensure_default_protocol("small", 0, progress=False)
+    proto = resolve_protocol(quick=True, seed=0)
     assert calls == []  # the stored world is current: not rebuilt
     assert proto == home / "protocols" / "small-seed0" and (proto / "protocol.json").exists()
     before = (proto / "protocol.json").stat().st_mtime_ns
-    assert bench_cmd.ensure_default_protocol("small", 0, progress=False) == proto
+    assert resolve_protocol(quick=True, seed=0) == proto
     assert (proto / "protocol.json").stat().st_mtime_ns == before  # the stored protocol is current too
 
 
@@ -45,14 +46,35 @@ def test_rebuilds_a_world_of_another_generator_version(home: Path, monkeypatch: 
         return Path(out)
 
     monkeypatch.setattr("frame_retrieval.world.build.build_world", fake_build)
-    bench_cmd.ensure_default_protocol("small", 0, progress=False)
+    resolve_protocol(quick=True, seed=0)
     assert calls == [("small", 0, world)]
 
 
 def test_rebuilds_a_protocol_built_on_an_older_memory(home: Path) -> None:
-    proto = bench_cmd.ensure_default_protocol("small", 0, progress=False)
+    proto = resolve_protocol(quick=True, seed=0)
     doc = json.loads((proto / "protocol.json").read_text())
     doc["memory"]["content_hash"] = "0" * 64
     (proto / "protocol.json").write_text(json.dumps(doc))
-    bench_cmd.ensure_default_protocol("small", 0, progress=False)
+    resolve_protocol(quick=True, seed=0)
     assert json.loads((proto / "protocol.json").read_text())["memory"]["content_hash"] != "0" * 64
+
+
+def test_world_protocol_of_another_seed_is_rebuilt(tmp_path: Path, small_world: Path) -> None:
+    """`--world W --seed 1` after a seed-0 run: the stored protocol was built with seed 0, so it is rebuilt."""
+    world = tmp_path / "w"
+    shutil.copytree(small_world, world)
+    proto = resolve_protocol(world=world, seed=0)
+    assert proto == world / "protocol" and json.loads((proto / "protocol.json").read_text())["seed"] == 0
+    before = (proto / "protocol.json").stat().st_mtime_ns
+    assert resolve_protocol(world=world, seed=0) == proto
+    assert (proto / "protocol.json").stat().st_mtime_ns == before  # current: reused
+    resolve_protocol(world=world, seed=1)
+    assert json.loads((proto / "protocol.json").read_text())["seed"] == 1
+
+
+def test_resolve_protocol_rejects_bad_arguments(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="either --world or --protocol"):
+        resolve_protocol(world=tmp_path, protocol=tmp_path)
+    with pytest.raises(ValueError, match="not a world or memory folder"):
+        resolve_protocol(world=tmp_path)
+    assert resolve_protocol(protocol=tmp_path / "p") == tmp_path / "p"  # used as it is

@@ -5,199 +5,25 @@ few compositions) with ``epochs`` overridden to 2, and must: return itself from 
 scene exactly once with finite, non-increasing ``[n]`` scores; give identical rankings for two fits with the same
 seed; raise ``NotFittedError`` before ``fit``; and declare needs that ``base.unmet_needs`` can check.
 
-The builders here (:func:`build_toy`) are reused by tests/test_baselines.py.
+The toy benchmark is built by tests/_toy.py (shared with tests/test_baselines.py).
 """
 
 from __future__ import annotations
 
-import json
 import math
-import re
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from tests._toy import Toy, build_toy
 
-from frame_retrieval.encoders import HashingTextEncoder, l2_normalize
-from frame_retrieval.memory.model import ObjectNode, Room, Scene
-from frame_retrieval.memory.store import MemoryStore
-from frame_retrieval.methods.base import (
-    ARRAY_NEEDS,
-    RESOURCE_NEEDS,
-    NotFittedError,
-    RankResult,
-    TrainingData,
-    unmet_needs,
-)
-from frame_retrieval.methods.registry import get_method, get_spec, list_methods
-from frame_retrieval.protocol import Protocol, build_protocol_from_scenes
-from frame_retrieval.vocab import ATTRIBUTES, COMPOSITION_BY_NAME, FINE_TO_SUPER
-
-TOY_CATEGORIES = ("cat_chair", "cat_table", "cat_cabinet", "cat_couch")
-TOY_MATERIALS = ("mat_wood", "mat_metal", "mat_fabric")
-TOY_SIZES = ("size_small", "size_large")
-TOY_WORDS = {
-    "cat_chair": "chair",
-    "cat_table": "table",
-    "cat_cabinet": "cabinet",
-    "cat_couch": "couch",
-    "mat_wood": "wooden",
-    "mat_metal": "metal",
-    "mat_fabric": "fabric",
-    "size_small": "small",
-    "size_large": "large",
-}
-#: seen compositions (train/val) and unseen ones (test) whose attributes the toy assets have.
-TOY_COMPOSITIONS = (
-    "cabinet",
-    "couch",
-    "metal_chair",
-    "wood_table",
-    "metal_table",
-    "large_cabinet",
-    "large_table",
-    "chair",
-    "table",
-    "fabric_chair",
-)
-VIS_DIM = 32
-TEXT_DIM = 64
-
-
-class LinearTower:
-    """A toy ``visual_text_encoder``: hashing bag-of-words, then a fixed random linear map into the visual space."""
-
-    def __init__(self, seed: int = 0, dim: int = VIS_DIM) -> None:
-        self.base = HashingTextEncoder(TEXT_DIM)
-        self.dim = dim
-        self.name = f"toy-linear-tower:{seed}:{dim}"
-        self.W = np.random.default_rng([seed, 77]).standard_normal((TEXT_DIM, dim)).astype(np.float32)
-
-    def encode(self, texts: Sequence[str], batch_size: int = 128, progress: bool = False) -> np.ndarray:
-        return l2_normalize(self.base.encode(texts) @ self.W)
-
-
-class ToyLLM:
-    """A deterministic in-process stand-in for the ``"llm"`` resource (the LLM baselines' chat client).
-
-    Answers an index-list prompt with the numbered items that share a word with the quoted query (possibly none,
-    which exercises the methods' fallback), and a JSON decomposition prompt (HOV-SG) with the query's last word as
-    the category. tests/test_llm_methods.py checks the methods against a real HTTP endpoint.
-    """
-
-    name = "toy-llm"
-
-    def chat_text(self, messages: list[dict[str, str]], max_tokens: int | None = None, temperature: float = 0.0) -> str:
-        prompt = messages[-1]["content"]
-        m = re.search(r'"([^"]*)"', prompt)
-        words = m.group(1).lower().split() if m else []
-        if "JSON" in prompt:
-            return json.dumps({"room": "any", "category": words[-1] if words else "object", "attributes": []})
-        items = re.findall(r"^(\d+)\. (.*)$", prompt, flags=re.MULTILINE)
-        return ", ".join(k for k, text in items if set(words) & set(text.lower().split()))
-
-
-def toy_decomposer() -> Any:
-    from frame_retrieval.queries import get_decomposer
-
-    return get_decomposer("lexicon")
-
-
-@dataclass
-class Toy:
-    """A built toy benchmark: scenes, their store and protocol, and a TrainingData factory."""
-
-    scenes: dict[str, Scene]
-    store: MemoryStore
-    protocol: Protocol
-    prototypes: dict[str, np.ndarray]
-
-    def training_data(self, seed: int = 0, epochs: int | None = 2, probes_dir: Path | None = None) -> TrainingData:
-        config: dict[str, Any] = {"progress": False, "threads": 1}
-        if epochs is not None:
-            config["epochs"] = epochs
-        resources: dict[str, Any] = {
-            "text_encoder": HashingTextEncoder(TEXT_DIM),
-            "visual_text_encoder": LinearTower(0),
-            "decomposer": toy_decomposer(),
-            "llm": ToyLLM(),
-        }
-        if probes_dir is not None:
-            resources["probes_dir"] = probes_dir
-        pool = self.protocol.train_pool
-        return TrainingData(
-            protocol=self.protocol,
-            store=self.store,
-            train_pool=[(s, o) for s, ids in pool.items() for o in ids],
-            seen_compositions=tuple(self.protocol.seen_compositions),
-            query_forms={
-                c: tuple(f.text for f in self.protocol.queries_for(c)) for c in self.protocol.seen_compositions
-            },
-            seed=seed,
-            config=config,
-            resources=resources,
-        )
-
-
-def build_toy(root: Path, seed: int = 0, n_scenes: int = 8, n_objects: int = 40, n_assets: int = 200) -> Toy:
-    """A tiny labelled memory where every asset is one category x material x size, with learnable embeddings.
-
-    ``visual`` = normalised sum of per-attribute prototype vectors + noise (``[n, 32]``); ``text`` = the hashing
-    encoding of a caption naming the attributes (``[n, 64]``). Every vocabulary attribute is labelled (False unless
-    the asset has it), so targets and near-misses are well defined.
-    """
-    rng = np.random.default_rng([seed, 1])
-    protos = {a: rng.standard_normal(VIS_DIM).astype(np.float32) for a in ATTRIBUTES}
-    hashing = HashingTextEncoder(TEXT_DIM)
-    assets = []
-    for i in range(n_assets):
-        cat = TOY_CATEGORIES[int(rng.integers(len(TOY_CATEGORIES)))]
-        mat = TOY_MATERIALS[int(rng.integers(len(TOY_MATERIALS)))]
-        size = TOY_SIZES[int(rng.integers(len(TOY_SIZES)))]
-        positives = {cat, FINE_TO_SUPER[cat], mat, size}
-        vis = sum(protos[a] for a in positives) / 2.0 + 0.3 * rng.standard_normal(VIS_DIM)
-        caption = f"a {TOY_WORDS[size]} {TOY_WORDS[mat]} {TOY_WORDS[cat]}"
-        assets.append((f"asset_{i:03d}", cat, positives, vis.astype(np.float32), caption))
-    scenes: dict[str, Scene] = {}
-    for s in range(n_scenes):
-        picks = rng.choice(n_assets, size=n_objects, replace=False)
-        objs: list[ObjectNode] = []
-        vis_rows, captions = [], []
-        for k, j in enumerate(picks):
-            aid, cat, positives, vis, caption = assets[int(j)]
-            objs.append(
-                ObjectNode(
-                    object_id=f"s{s}_o{k:02d}",
-                    asset_id=aid,
-                    category=cat.removeprefix("cat_"),
-                    labels={a: a in positives for a in ATTRIBUTES},
-                    room="r0",
-                    caption=caption,
-                    short_caption=cat.removeprefix("cat_"),
-                )
-            )
-            vis_rows.append(vis + 0.05 * rng.standard_normal(VIS_DIM).astype(np.float32))
-            captions.append(caption)
-        sid = f"scene_{s:02d}"
-        scenes[sid] = Scene(
-            scene_id=sid,
-            objects=objs,
-            arrays={
-                "visual": np.stack(vis_rows).astype(np.float32),
-                "text": hashing.encode(captions),
-            },
-            rooms=[Room("r0", "living_room")],
-            meta={"text_encoder": hashing.name, "toy": True},
-        )
-    store = MemoryStore.create(root, {"toy": True})
-    store.save_many(list(scenes.values()))
-    comps = [COMPOSITION_BY_NAME[c] for c in TOY_COMPOSITIONS]
-    protocol = build_protocol_from_scenes(list(scenes.values()), seed=seed, compositions=comps)
-    return Toy(scenes=scenes, store=store, protocol=protocol, prototypes=protos)
-
+from frame_retrieval.llm import LLMConfigError
+from frame_retrieval.memory.model import Scene
+from frame_retrieval.methods.base import ARRAY_NEEDS, RESOURCE_NEEDS, NotFittedError, RankResult, unmet_needs
+from frame_retrieval.methods.registry import INPUT_KINDS, get_method, get_spec, list_methods
+from frame_retrieval.methods.settings import Resources
 
 # ---- fixtures ----------------------------------------------------------------------------------------------------
 
@@ -207,18 +33,27 @@ def toy(tmp_path_factory: pytest.TempPathFactory) -> Toy:
     return build_toy(tmp_path_factory.mktemp("toy-memory") / "memory")
 
 
-_FITTED: dict[tuple[str, int], Any] = {}
+class Fits:
+    """Methods fitted on the toy data, once per (name, run) and test module; each run has its own probes folder."""
+
+    def __init__(self, toy: Toy, root: Path) -> None:
+        self.toy, self.root = toy, root
+        self.done: dict[tuple[str, int], Any] = {}
+
+    def get(self, name: str, run: int = 0) -> tuple[Any, Any]:
+        """(the method, what its fit returned)."""
+        key = (name, run)
+        if key not in self.done:
+            d = self.root / f"{name}-{run}"
+            d.mkdir(parents=True, exist_ok=True)
+            method = get_method(name)
+            self.done[key] = (method, method.fit(self.toy.training_data(seed=0, probes_dir=d)))
+        return self.done[key]
 
 
-def _fit(name: str, toy: Toy, tmp: Path, run: int = 0) -> Any:
-    """Fit ``name`` on the toy data once per (name, run); each run gets its own probes folder."""
-    key = (name, run)
-    if key not in _FITTED:
-        d = tmp / f"{name}-{run}"
-        d.mkdir(parents=True, exist_ok=True)
-        method = get_method(name)
-        _FITTED[key] = (method, method.fit(toy.training_data(seed=0, probes_dir=d)))
-    return _FITTED[key]
+@pytest.fixture(scope="module")
+def fits(toy: Toy, tmp_path_factory: pytest.TempPathFactory) -> Fits:
+    return Fits(toy, tmp_path_factory.mktemp("conformance"))
 
 
 def _sample_queries(toy: Toy) -> list[tuple[Scene, str, str]]:
@@ -268,8 +103,8 @@ def test_rank_before_fit_raises(name: str, toy: Toy) -> None:
 
 
 @pytest.mark.parametrize("name", ALL_METHODS)
-def test_fit_returns_self_and_ranks_every_object(name: str, toy: Toy, tmp_path_factory: pytest.TempPathFactory) -> None:
-    method, fitted = _fit(name, toy, tmp_path_factory.getbasetemp() / "conformance")
+def test_fit_returns_self_and_ranks_every_object(name: str, toy: Toy, fits: Fits) -> None:
+    method, fitted = fits.get(name)
     assert fitted is method
     for scene, text, comp in _sample_queries(toy):
         res = method.rank(scene, text, comp)
@@ -284,10 +119,9 @@ def test_fit_returns_self_and_ranks_every_object(name: str, toy: Toy, tmp_path_f
 
 
 @pytest.mark.parametrize("name", ALL_METHODS)
-def test_same_seed_same_ranking(name: str, toy: Toy, tmp_path_factory: pytest.TempPathFactory) -> None:
-    base = tmp_path_factory.getbasetemp() / "conformance"
-    a, _ = _fit(name, toy, base, run=0)
-    b, _ = _fit(name, toy, base, run=1)
+def test_same_seed_same_ranking(name: str, toy: Toy, fits: Fits) -> None:
+    a, _ = fits.get(name, run=0)
+    b, _ = fits.get(name, run=1)
     for scene, text, comp in _sample_queries(toy):
         ra, rb = a.rank(scene, text, comp), b.rank(scene, text, comp)
         assert ra.object_ids == rb.object_ids
@@ -295,13 +129,48 @@ def test_same_seed_same_ranking(name: str, toy: Toy, tmp_path_factory: pytest.Te
 
 
 @pytest.mark.parametrize("name", ALL_METHODS)
-def test_unmet_needs_are_detected(name: str, toy: Toy) -> None:
-    method = get_method(name)
+def test_spec_states_the_methods_needs_and_input_kind(name: str) -> None:
+    """The registry's facts (read by the harness and the report without building a method) match the method."""
+    spec, method = get_spec(name), get_method(name)
+    assert spec.needs == method.needs
+    assert spec.input_kind in INPUT_KINDS
+    assert (spec.input_kind == "visual") == ("visual" in method.needs)
+
+
+#: Errors a fit or a ranking may raise for a missing need (each names it): a ValueError, the array's KeyError, or
+#: the LLM methods' LLMConfigError (no endpoint).
+MISSING_NEED_ERRORS = (ValueError, KeyError, LLMConfigError)
+
+
+@pytest.mark.parametrize("name", ALL_METHODS)
+def test_unmet_needs_are_detected(name: str, toy: Toy, fits: Fits, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every declared need is real: without it the method fails (fit without the resource, rank without the
+    scene array), and ``unmet_needs`` reports exactly the ones taken away. ``probes`` is left out: FRAME trains
+    its probes in ``fit`` (the harness always provides them)."""
+    for var in ("FRAME_LLM_BASE_URL", "OPENAI_BASE_URL"):  # no environment fallback for the "llm" resource
+        monkeypatch.delenv(var, raising=False)
+    method, _ = fits.get(name)
     scene = next(iter(toy.scenes.values()))
     everything = set(RESOURCE_NEEDS)
     assert unmet_needs(method, scene, everything) == set()
-    arrays = set(method.needs) & ARRAY_NEEDS
-    bare = replace(scene, arrays={k: v for k, v in scene.arrays.items() if k not in arrays})
-    assert unmet_needs(method, bare, everything) == arrays
-    resources = set(method.needs) & RESOURCE_NEEDS
-    assert unmet_needs(method, scene, everything - resources) == resources
+    for need in sorted(set(method.needs) & ARRAY_NEEDS):
+        # without the array and without any score cache computed from it (FRAME ranks from a valid cache alone)
+        bare = replace(scene, scene_id=f"{scene.scene_id}-no-{need}",
+                       arrays={k: v for k, v in scene.arrays.items() if k in ARRAY_NEEDS and k != need})
+        assert unmet_needs(method, bare, everything) == {need}
+        with pytest.raises(MISSING_NEED_ERRORS, match=need):
+            method.rank(bare, "a wooden table", "wood_table")
+    train = toy.training_data(seed=0)
+    for need in sorted(set(method.needs) & RESOURCE_NEEDS - {"probes"}):
+        assert unmet_needs(method, scene, everything - {need}) == {need}
+        lacking = replace(train, resources=replace(train.resources, **{need: None}))
+        assert need not in lacking.resources
+        with pytest.raises(MISSING_NEED_ERRORS, match=need):
+            get_method(name).fit(lacking)
+
+
+def test_resources_read_like_a_mapping_of_what_they_hold() -> None:
+    res = Resources(decomposer="d")
+    assert set(res) == {"decomposer"} and res["decomposer"] == "d" and res.get("llm") is None and len(res) == 1
+    with pytest.raises(ValueError, match="Unknown Resources key"):
+        Resources.from_mapping({"encoder": 1})

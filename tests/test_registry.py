@@ -38,15 +38,17 @@ class _Fake:
         return RankResult.from_scores(scene.object_ids, s if self.reverse else -s)
 
 
+#: The registry facts of :class:`_Fake`.
+FAKE = {"needs": _Fake.needs, "input_kind": "visual"}
 NAMES = ("tst-frame-vis", "tst-frame-vt", "tst-zs-visual", "tst-crossencoder")
 
 
 @pytest.fixture
 def fakes() -> Iterator[None]:
-    registry.register("tst-frame-vis", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-Vis", "fake probes")
-    registry.register("tst-zs-visual", _Fake, registry.ZERO_SHOT, "ZS-Visual", "fake zero-shot")
-    registry.register("tst-frame-vt", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-VT", "fake probes vt")
-    registry.register("tst-crossencoder", _Fake, registry.LEARNED_EMBEDDING, "CrossEncoder", "fake learned")
+    registry.register("tst-frame-vis", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-Vis", "fake probes", **FAKE)
+    registry.register("tst-zs-visual", _Fake, registry.ZERO_SHOT, "ZS-Visual", "fake zero-shot", **FAKE)
+    registry.register("tst-frame-vt", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-VT", "fake probes vt", **FAKE)
+    registry.register("tst-crossencoder", _Fake, registry.LEARNED_EMBEDDING, "CrossEncoder", "fake learned", **FAKE)
     yield
     for n in NAMES:
         registry.unregister(n)
@@ -68,7 +70,7 @@ def test_unknown_name_suggests_the_closest(fakes: None) -> None:
 
 def test_paper_example_message_when_frame_vis_is_registered() -> None:
     if "frame-vis" not in registry.list_methods():
-        registry.register("frame-vis", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-Vis", "stand-in")
+        registry.register("frame-vis", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "FRAME-Vis", "stand-in", **FAKE)
         added = True
     else:
         added = False
@@ -116,12 +118,12 @@ def test_get_method_passes_kwargs_and_returns_unfitted(fakes: None) -> None:
 
 def test_register_validates(fakes: None) -> None:
     with pytest.raises(ValueError, match="already registered"):
-        registry.register("tst-frame-vis", _Fake, registry.ZERO_SHOT, "X", "dup")
+        registry.register("tst-frame-vis", _Fake, registry.ZERO_SHOT, "X", "dup", **FAKE)
     with pytest.raises(ValueError, match="not one of the paper's groups"):
-        registry.register("tst-other", _Fake, "Magic", "X", "bad group")
+        registry.register("tst-other", _Fake, "Magic", "X", "bad group", **FAKE)
     with pytest.raises(ValueError, match="not allowed"):
-        registry.register("Bad Name", _Fake, registry.ZERO_SHOT, "X", "bad name")
-    registry.register("tst-frame-vis", _Fake, registry.ZERO_SHOT, "X", "replaced", replace=True)
+        registry.register("Bad Name", _Fake, registry.ZERO_SHOT, "X", "bad name", **FAKE)
+    registry.register("tst-frame-vis", _Fake, registry.ZERO_SHOT, "X", "replaced", **FAKE, replace=True)
     assert registry.get_spec("tst-frame-vis").group == registry.ZERO_SHOT
 
 
@@ -145,13 +147,54 @@ def test_rank_result_sorts_stably_and_validates() -> None:
 
 
 def test_fit_returns_self_and_needs() -> None:
+    """A registered method (zs-visual, whose fit is cheap): ``fit`` returns the method itself, and the needs its
+    spec states are the ones it reads: without the scene's visual array it cannot rank, without the visual text
+    encoder it cannot fit, and ``unmet_needs`` names exactly what is missing."""
+    from frame_retrieval.encoders import HashingTextEncoder
+
+    spec, m = registry.get_spec("zs-visual"), registry.get_method("zs-visual")
+    assert m.needs == spec.needs == {"visual", "visual_text_encoder"} and spec.input_kind == "visual"
+    with pytest.raises(ValueError, match="visual_text_encoder"):
+        registry.get_method("zs-visual").fit(TrainingData())
+    assert m.fit(TrainingData(resources={"visual_text_encoder": HashingTextEncoder(3)})) is m
+    scene = _scene(3)
+    scene.arrays["visual"] = np.random.default_rng(0).standard_normal((3, 3)).astype(np.float32)
+    assert sorted(m.rank(scene, "a chair", "chair").object_ids) == ["o0", "o1", "o2"]
+    text_only = Scene(scene_id="t", objects=scene.objects, arrays={"text": np.zeros((3, 3), dtype=np.float32)})
+    assert unmet_needs(m, text_only, {"visual_text_encoder"}) == {"visual"}
+    assert unmet_needs(m, scene) == {"visual_text_encoder"} and unmet_needs(m, scene, {"visual_text_encoder"}) == set()
+    with pytest.raises(ValueError, match="visual"):
+        m.rank(text_only, "a chair", "chair")
+
+
+def test_fake_method_manners() -> None:
     m = _Fake()
     assert m.fit(TrainingData(seed=3)) is m and m.seed_ == 3
-    ranked = m.rank(_scene(3), "a chair", "chair")
-    assert ranked.object_ids == ["o0", "o1", "o2"]
-    text_only = Scene(scene_id="t", objects=_scene(2).objects, arrays={"text": np.zeros((2, 3), dtype=np.float32)})
-    assert unmet_needs(m, text_only) == {"visual"}
-    assert unmet_needs(m, _scene(2)) == set()
+    assert m.rank(_scene(3), "a chair", "chair").object_ids == ["o0", "o1", "o2"]
+
+
+def test_spec_validates_its_facts() -> None:
+    with pytest.raises(ValueError, match="unknown needs"):
+        registry.register("tst-bad", _Fake, registry.ZERO_SHOT, "X", "x", needs=frozenset({"gpu"}), input_kind="visual")
+    with pytest.raises(ValueError, match="does not match its needs"):
+        registry.register("tst-bad", _Fake, registry.ZERO_SHOT, "X", "x", needs=frozenset({"visual"}),
+                          input_kind="caption")
+    with pytest.raises(ValueError, match="input_kind must be one of"):
+        registry.register("tst-bad", _Fake, registry.ZERO_SHOT, "X", "x", needs=frozenset(), input_kind="audio")
+    assert "tst-bad" not in registry.list_methods()
+
+
+def test_order_is_the_papers_then_ours_by_name_not_import_order() -> None:
+    """Within a group: the paper's table 3 order, then our methods by name, whatever was registered first."""
+    frame = registry.list_methods(registry.ATTRIBUTE_COMPOSITIONAL)
+    assert frame[:3] == ["frame-zs", "frame-vis", "frame-vt"]
+    assert frame[3:] == sorted(frame[3:])
+    registry.register("frame-aaa-tst", _Fake, registry.ATTRIBUTE_COMPOSITIONAL, "A", "registered last", **FAKE)
+    try:
+        listed = registry.list_methods(registry.ATTRIBUTE_COMPOSITIONAL)
+        assert listed[:3] == ["frame-zs", "frame-vis", "frame-vt"] and listed.index("frame-aaa-tst") == 3
+    finally:
+        registry.unregister("frame-aaa-tst")
 
 
 def test_check_is_fitted_with_named_attributes() -> None:

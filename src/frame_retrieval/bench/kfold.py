@@ -68,7 +68,7 @@ def run_kfold_bench(
     kp = KFoldProtocol.load(kfold_dir)
     cfg = config or BenchConfig()
     if "test" not in cfg.splits:
-        cfg.splits = (*cfg.splits, "test")
+        cfg = cfg.with_splits((*cfg.splits, "test"))
     note = on_method or (lambda m, s: logger.info("%s: %s", m, s))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -10,54 +9,9 @@ import typer
 
 from frame_retrieval.cli._checks import check_out_dir
 from frame_retrieval.cli.common import fail, print_json, progress_enabled
+from frame_retrieval.methods.settings import QUICK_EPOCHS
 
 app = typer.Typer(no_args_is_help=False, invoke_without_command=True)
-
-#: Epochs for every learned method under --quick (the paper: probes 80, bi/cross-encoder 60).
-QUICK_EPOCHS = 30
-
-
-def frame_home() -> Path:
-    """Where `frame bench` keeps the worlds and protocols it builds: $FRAME_HOME or ~/.cache/frame-retrieval."""
-    return Path(os.environ.get("FRAME_HOME", Path.home() / ".cache" / "frame-retrieval"))
-
-
-def ensure_default_protocol(size: str, seed: int, progress: bool) -> Path:
-    """Build (or reuse) the embedded world of ``size`` and its protocol; return the protocol folder."""
-    from frame_retrieval.protocol import build_protocol
-    from frame_retrieval.protocol.model import Protocol
-    from frame_retrieval.world import GENERATOR_VERSION
-    from frame_retrieval.world.build import build_world, is_world, read_world_meta
-
-    home = frame_home()
-    world = home / "worlds" / f"{size}-seed{seed}"
-    proto = home / "protocols" / f"{size}-seed{seed}"
-    stale = is_world(world) and read_world_meta(world).get("version") != GENERATOR_VERSION
-    if not is_world(world) or stale:
-        why = " (the stored one is from another generator version)" if stale else ""
-        typer.echo(f"Building the embedded synthetic world ({size}, seed {seed}) in {world}{why} ...", err=True)
-        build_world(size, seed, world, progress=progress, force=True)  # type: ignore[arg-type]
-    try:
-        p = Protocol.load(proto)
-        from frame_retrieval.memory.db import location_key, open_reader
-
-        if p.memory_root is None or location_key(p.memory_root) != location_key(world):
-            raise ValueError("protocol built on another memory")
-        if p.memory_hash is not None and p.memory_hash != open_reader(world).content_hash():
-            raise ValueError("protocol built on an earlier version of the memory")
-    except (ValueError, OSError):
-        typer.echo(f"Building the protocol in {proto} ...", err=True)
-        build_protocol(world, proto, seed=seed)
-    return proto
-
-
-def _protocol_from_world(world: Path, seed: int) -> Path:
-    from frame_retrieval.protocol import build_protocol
-
-    proto = world / "protocol"
-    if not (proto / "protocol.json").exists():
-        build_protocol(world, proto, seed=seed)
-    return proto
 
 
 @app.callback()
@@ -81,70 +35,43 @@ def bench(
     """
     if ctx.invoked_subcommand is not None:
         return
-    from frame_retrieval.bench.harness import BenchConfig, probe_reports_in, run_bench
-    from frame_retrieval.bench.report import render_report
+    from frame_retrieval._deps import require
+    from frame_retrieval.bench.harness import BenchConfig
+    from frame_retrieval.bench.inputs import resolve_protocol
+    from frame_retrieval.bench.run import bench as run
     from frame_retrieval.encoders import EncoderError
     from frame_retrieval.methods.registry import parse_method_list
 
     if world is not None and protocol is not None:
         fail("Give either --world or --protocol, not both.")
     progress = progress_enabled()
-    from frame_retrieval._deps import require
-
     require("matplotlib", "bench", "the report's plots")  # before minutes of fitting, not after
     try:
         names = parse_method_list(methods) if methods else None
+        cfg = BenchConfig(splits=tuple(s.strip() for s in splits.split(",") if s.strip()), quick=quick, epochs=epochs,
+                          seed=seed, text_encoder=text_encoder, only_missing=not rerun, progress=progress)
     except (KeyError, ValueError) as exc:
         fail(str(exc))
-    split_list = tuple(s.strip() for s in splits.split(",") if s.strip())
-    bad = [s for s in split_list if s not in ("val", "test")]
-    if bad or not split_list:
-        fail(f"--splits takes 'val', 'test' or 'val,test'; got {splits!r}.")
     check_out_dir(out)
+    results = out or Path("runs") / ("bench-quick" if quick else "bench-full")
     try:
-        if protocol is not None:
-            proto = protocol
-        elif world is not None:
-            from frame_retrieval.memory.db import is_memory
-
-            if not is_memory(world):
-                fail(f"{world} is not a world or memory folder (no memory.db or memory.json). Build one with "
-                     "`frame world build`.")
-            proto = _protocol_from_world(world, seed)
-        else:
-            proto = ensure_default_protocol("small" if quick else "full", seed, progress)
-        results = out or Path("runs") / ("bench-quick" if quick else "bench-full")
-        cfg = BenchConfig(
-            splits=split_list,
-            quick=quick,
-            epochs=epochs if epochs is not None else (QUICK_EPOCHS if quick else None),
-            seed=seed,
-            text_encoder=text_encoder,
-            only_missing=not rerun,
-            progress=progress,
-        )
-        from frame_retrieval.protocol.kfold import is_kfold_protocol
-
-        if is_kfold_protocol(proto):  # issue 5: one run per fold, one report (mean ± std over folds)
-            from frame_retrieval.bench.kfold import kfold_json, run_kfold_bench
-
-            krep = run_kfold_bench(proto, names, results, cfg, on_method=lambda m, s: typer.echo(f"[{m}] {s}", err=True))
-            if as_json:
-                print_json({**kfold_json(krep), "results": str(results)})
-            else:
-                typer.echo((Path(results) / "report.md").read_text())
-            return
-        run_bench(proto, names, results, cfg, on_method=lambda m, s: typer.echo(f"[{m}] {s}", err=True))
-        main_split = "test" if "test" in split_list else split_list[0]  # the table's split: test unless not run
-        rep = render_report(results, probe_reports=probe_reports_in(results) or None, split=main_split)
+        proto = resolve_protocol(world, protocol, quick, seed, progress, say=lambda m: typer.echo(m, err=True))
+        done = run(proto, results, cfg, names, on_method=lambda m, s: typer.echo(f"[{m}] {s}", err=True))
     except (ValueError, FileNotFoundError, EncoderError) as exc:
         fail(str(exc))
-    if as_json:
+    if as_json and done.kfold:
+        from frame_retrieval.bench.kfold import kfold_json
+
+        print_json({**kfold_json(done.report), "results": str(results)})
+    elif as_json:
+        rep = done.report
         print_json({"methods": rep["methods"], "per_class": rep["per_class"], "synthetic": rep.get("synthetic"),
                     "results": str(results)})
     else:
         typer.echo((Path(results) / "report.md").read_text())
-        typer.echo(f"Results and plots in {results}/ (report.md, report.json, per_scene_p1.png, per_class_p1.png)", err=True)
+        if not done.kfold:
+            typer.echo(f"Results and plots in {results}/ (report.md, report.json, per_scene_p1.png, "
+                       "per_class_p1.png)", err=True)
 
 
 @app.command("report")

@@ -352,14 +352,6 @@ def sample_epoch(
     return np.concatenate(qs), np.concatenate(os_), np.concatenate(ys)
 
 
-def epochs_for(train: TrainingData, default: int, method: str) -> int:
-    """The epoch count: ``train.config["epochs"]`` when given (the ``--quick`` override), else ``default``."""
-    value = train.config.get("epochs", default) if train.config else default
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f"Method {method!r}: epochs must be an integer >= 1; got {value!r} (config 'epochs').")
-    return value
-
-
 def mlp_forward(x: np.ndarray, layers: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """Inference of an exported MLP in numpy: ``x @ W + b`` per layer, ReLU between layers (dropout is off).
 
@@ -387,7 +379,6 @@ __all__ = [
     "Unit",
     "check_text_space",
     "collect_units",
-    "epochs_for",
     "finish",
     "l2_rows",
     "mlp_forward",

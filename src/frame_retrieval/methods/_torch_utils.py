@@ -37,7 +37,8 @@ class TrainConfig:
     """Optimisation settings (the paper's values are the defaults).
 
     Attributes:
-        epochs: fixed number of epochs; the final epoch's weights are kept.
+        epochs: fixed number of epochs; the final epoch's weights are kept (the paper's 60: the one default of both
+            learned baselines, see :mod:`frame_retrieval.methods.settings` for the precedence).
         batch_size: samples per optimiser step.
         lr: Adam learning rate (cosine-annealed to 0 over ``epochs``).
         weight_decay: Adam (L2) weight decay.

@@ -40,6 +40,7 @@ from typing import Any, Protocol, Self, runtime_checkable
 import numpy as np
 
 from frame_retrieval.memory.model import Scene
+from frame_retrieval.methods.settings import FitSettings, Resources
 
 logger = logging.getLogger(__name__)
 
@@ -55,7 +56,7 @@ class NotFittedError(ValueError, AttributeError):
 
 @dataclass
 class TrainingData:
-    """What ``Retriever.fit`` receives (placeholder until the protocol and harness modules fill it in).
+    """What ``Retriever.fit`` receives: the protocol's training side, the run's settings and shared resources.
 
     Attributes:
         protocol: the loaded benchmark protocol (``frame_retrieval.protocol.Protocol``): splits, pairs, queries.
@@ -64,12 +65,14 @@ class TrainingData:
         seen_compositions: names of the seen compositions (training and validation only).
         query_forms: composition name -> its frozen training query forms.
         seed: the seed every stochastic part of ``fit`` must derive from (same seed, same result).
-        config: method-independent settings of the run (``"epochs"`` override for ``--quick``, ``"quick"`` flag, ...).
-        resources: shared objects built once by the harness: ``"text_encoder"`` (the configured query/caption
-            :class:`~frame_retrieval.encoders.TextEncoder`, bundled MiniLM by default), ``"visual_text_encoder"``
-            (a TextEncoder mapping text into the visual embedding space: the embedded world's simulated text tower,
-            or SigLIP's text tower on real data), ``"decomposer"`` (the query decomposer, lexicon by default),
-            ``"probes_dir"`` (where trained probes are cached). A method reads only the ones in its ``needs``.
+        config: the run-wide :class:`~frame_retrieval.methods.settings.FitSettings` (epochs override for
+            ``--quick`` or ``--epochs``, progress, threads); a plain mapping is converted (unknown keys fail).
+        resources: the :class:`~frame_retrieval.methods.settings.Resources` built once by the harness
+            (``text_encoder``, ``visual_text_encoder``, ``decomposer``, ``llm``, ``probes_dir``); a plain mapping
+            is converted (unknown keys fail). A method reads only the ones in its ``needs``.
+
+    A setting a method also takes as an argument (``epochs``) follows the precedence of
+    :mod:`frame_retrieval.methods.settings`: the method's argument, then the run setting, then the default.
     """
 
     protocol: Any = None
@@ -78,8 +81,14 @@ class TrainingData:
     seen_compositions: tuple[str, ...] = ()
     query_forms: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     seed: int = 0
-    config: Mapping[str, Any] = field(default_factory=dict)
-    resources: Mapping[str, Any] = field(default_factory=dict)
+    config: FitSettings = field(default_factory=FitSettings)
+    resources: Resources = field(default_factory=Resources)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.config, FitSettings):
+            self.config = FitSettings.from_mapping(self.config)
+        if not isinstance(self.resources, Resources):
+            self.resources = Resources.from_mapping(self.resources)
 
 
 @dataclass

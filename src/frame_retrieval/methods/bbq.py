@@ -127,6 +127,8 @@ register(
     BBQ,
     group=LLM_RANKING,
     paper_name="BBQ",
+    needs=BBQ.needs,
+    input_kind="caption",
     description="LLM keeps up to 15 candidates from short captions, then reranks them with full captions, "
     "3D position/extent and edges",
 )

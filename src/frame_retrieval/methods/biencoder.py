@@ -25,18 +25,8 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval.memory.model import Scene
-from frame_retrieval.methods._baselines import (
-    QueryEmbeddings,
-    SceneCache,
-    collect_units,
-    epochs_for,
-    finish,
-    l2_rows,
-    mlp_forward,
-    object_array,
-    protocol_query_texts,
-    resource,
-)
+from frame_retrieval.methods._baselines import SceneCache, finish, l2_rows, mlp_forward, object_array
+from frame_retrieval.methods._learned import LearnedBaseline
 from frame_retrieval.methods.base import RankResult, TrainingData, check_is_fitted
 from frame_retrieval.methods.registry import LEARNED_EMBEDDING, register
 
@@ -46,66 +36,21 @@ logger = logging.getLogger(__name__)
 TOWER_DIMS: tuple[int, ...] = (512, 256, 256)
 #: The cosine is scaled by this before the sigmoid in training (paper: BCE on 10 * score).
 LOGIT_SCALE = 10.0
-OBJECT_ARRAYS = ("visual", "text")
 
 
-def _check_object_array(value: str, method: str) -> str:
-    if value not in OBJECT_ARRAYS:
-        raise ValueError(f"{method}: object_array must be one of {', '.join(OBJECT_ARRAYS)}; got {value!r}.")
-    return value
-
-
-def train_config(method: Any, train: TrainingData) -> Any:
-    """The :class:`~frame_retrieval.methods._torch_utils.TrainConfig` of a learned baseline's ``fit``."""
-    from frame_retrieval.methods._torch_utils import TrainConfig
-
-    threads = train.config.get("threads") if train.config else None
-    return TrainConfig(
-        epochs=epochs_for(train, method.epochs, method.name),
-        batch_size=method.batch_size,
-        lr=method.lr,
-        weight_decay=method.weight_decay,
-        dropout=method.dropout,
-        seed=int(train.seed),
-        threads=threads,
-    )
-
-
-class BiEncoder:
+class BiEncoder(LearnedBaseline):
     """Two MLP towers over frozen query and object embeddings, ranked by cosine.
 
-    Args:
-        object_array: the object-side scene array, ``"visual"`` (BiEncoder) or ``"text"`` (BiEncoder-T).
-        epochs: training epochs (paper: 60); ``train.config["epochs"]`` overrides it (``--quick``).
-        batch_size, lr, weight_decay, dropout: the paper's schedule.
+    Args: as :class:`~frame_retrieval.methods._learned.LearnedBaseline` (``object_array="text"`` is BiEncoder-T).
     """
 
-    def __init__(
-        self,
-        object_array: str = "visual",
-        epochs: int = 60,
-        batch_size: int = 1024,
-        lr: float = 1e-3,
-        weight_decay: float = 5e-4,
-        dropout: float = 0.3,
-    ) -> None:
-        self.object_array = _check_object_array(object_array, "biencoder")
-        self.epochs = epochs
-        self.batch_size = batch_size
-        self.lr = lr
-        self.weight_decay = weight_decay
-        self.dropout = dropout
-        self.name = "biencoder" if object_array == "visual" else "biencoder-t"
-        self.needs = frozenset({object_array, "text_encoder"})
+    base_name = "biencoder"
 
     def fit(self, train: TrainingData) -> BiEncoder:
         """Train both towers on the protocol's training units (see the module docstring)."""
         from frame_retrieval.methods._torch_utils import export_mlp, mlp, torch_session, train_loop
 
-        cfg = train_config(self, train)
-        queries = QueryEmbeddings(resource(train, "text_encoder", self.name))
-        queries.warm(protocol_query_texts(train))
-        data = collect_units(train, self.object_array, queries, self.name)
+        cfg, queries, data = self.training_data(train)
         with torch_session(cfg.seed, cfg.threads) as torch:
             g_q = mlp(torch, (data.Q.shape[1], *TOWER_DIMS), cfg.dropout)
             g_o = mlp(torch, (data.X.shape[1], *TOWER_DIMS), cfg.dropout)
@@ -115,9 +60,7 @@ class BiEncoder:
             def logits(q: Any, x: Any) -> Any:
                 return LOGIT_SCALE * (normalize(g_q(q), dim=1) * normalize(g_o(x), dim=1)).sum(dim=1)
 
-            self.losses_ = train_loop(
-                model, logits, data, cfg, desc=self.name, progress=bool(train.config.get("progress", True))
-            )
+            self.losses_ = train_loop(model, logits, data, cfg, desc=self.name, progress=train.config.progress)
             self.query_layers_ = export_mlp(g_q)
             self.object_layers_ = export_mlp(g_o)
         self.epochs_ = cfg.epochs
@@ -159,6 +102,8 @@ register(
     BiEncoder,
     group=LEARNED_EMBEDDING,
     paper_name="BiEncoder",
+    needs=frozenset({"visual", "text_encoder"}),
+    input_kind="visual",
     description="two MLP towers on frozen query and visual embeddings, cosine, trained with BCE (60 epochs)",
 )
 register(
@@ -166,5 +111,7 @@ register(
     biencoder_t,
     group=LEARNED_EMBEDDING,
     paper_name="BiEncoder-T",
+    needs=frozenset({"text", "text_encoder"}),
+    input_kind="text-only",
     description="BiEncoder with the caption embedding as the object side (text-only memories)",
 )

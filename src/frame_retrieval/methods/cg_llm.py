@@ -82,5 +82,7 @@ register(
     CGLLM,
     group=LLM_RANKING,
     paper_name="CG-LLM",
+    needs=CGLLM.needs,
+    input_kind="caption",
     description="one LLM call ranks objects from short captions and up to 3 scene-graph neighbours (top 20)",
 )

@@ -22,19 +22,9 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval.memory.model import Scene
-from frame_retrieval.methods._baselines import (
-    QueryEmbeddings,
-    SceneCache,
-    collect_units,
-    finish,
-    l2_rows,
-    mlp_forward,
-    object_array,
-    protocol_query_texts,
-    resource,
-)
+from frame_retrieval.methods._baselines import SceneCache, finish, l2_rows, mlp_forward, object_array
+from frame_retrieval.methods._learned import LearnedBaseline
 from frame_retrieval.methods.base import RankResult, TrainingData, check_is_fitted
-from frame_retrieval.methods.biencoder import _check_object_array, train_config
 from frame_retrieval.methods.registry import LEARNED_EMBEDDING, register
 
 logger = logging.getLogger(__name__)
@@ -43,41 +33,20 @@ logger = logging.getLogger(__name__)
 HIDDEN_DIMS: tuple[int, ...] = (512, 256)
 
 
-class CrossEncoder:
+class CrossEncoder(LearnedBaseline):
     """An MLP scoring the concatenation of the frozen query and object embeddings.
 
-    Args:
-        object_array: the object-side scene array, ``"visual"`` (CrossEncoder) or ``"text"`` (CrossEncoder-T).
-        epochs: training epochs (paper: 60); ``train.config["epochs"]`` overrides it (``--quick``).
-        batch_size, lr, weight_decay, dropout: the paper's schedule.
+    Args: as :class:`~frame_retrieval.methods._learned.LearnedBaseline` (``object_array="text"`` is
+    CrossEncoder-T).
     """
 
-    def __init__(
-        self,
-        object_array: str = "visual",
-        epochs: int = 60,
-        batch_size: int = 1024,
-        lr: float = 1e-3,
-        weight_decay: float = 5e-4,
-        dropout: float = 0.3,
-    ) -> None:
-        self.object_array = _check_object_array(object_array, "crossencoder")
-        self.epochs = epochs
-        self.batch_size = batch_size
-        self.lr = lr
-        self.weight_decay = weight_decay
-        self.dropout = dropout
-        self.name = "crossencoder" if object_array == "visual" else "crossencoder-t"
-        self.needs = frozenset({object_array, "text_encoder"})
+    base_name = "crossencoder"
 
     def fit(self, train: TrainingData) -> CrossEncoder:
         """Train the MLP on the protocol's training units (the BiEncoder's data and schedule)."""
         from frame_retrieval.methods._torch_utils import export_mlp, mlp, torch_session, train_loop
 
-        cfg = train_config(self, train)
-        queries = QueryEmbeddings(resource(train, "text_encoder", self.name))
-        queries.warm(protocol_query_texts(train))
-        data = collect_units(train, self.object_array, queries, self.name)
+        cfg, queries, data = self.training_data(train)
         d_q, d_o = int(data.Q.shape[1]), int(data.X.shape[1])
         with torch_session(cfg.seed, cfg.threads) as torch:
             net = mlp(torch, (d_q + d_o, *HIDDEN_DIMS, 1), cfg.dropout)
@@ -85,9 +54,7 @@ class CrossEncoder:
             def logits(q: Any, x: Any) -> Any:
                 return net(torch.cat([q, x], dim=1)).squeeze(1)
 
-            self.losses_ = train_loop(
-                net, logits, data, cfg, desc=self.name, progress=bool(train.config.get("progress", True))
-            )
+            self.losses_ = train_loop(net, logits, data, cfg, desc=self.name, progress=train.config.progress)
             layers = export_mlp(net)
         w1, b1 = layers[0]
         self.query_w1_ = np.ascontiguousarray(w1[:d_q])
@@ -132,6 +99,8 @@ register(
     CrossEncoder,
     group=LEARNED_EMBEDDING,
     paper_name="CrossEncoder",
+    needs=frozenset({"visual", "text_encoder"}),
+    input_kind="visual",
     description="MLP on [frozen query embedding; visual embedding] -> relevance logit, trained with BCE (60 epochs)",
 )
 register(
@@ -139,5 +108,7 @@ register(
     crossencoder_t,
     group=LEARNED_EMBEDDING,
     paper_name="CrossEncoder-T",
+    needs=frozenset({"text", "text_encoder"}),
+    input_kind="text-only",
     description="CrossEncoder with the caption embedding as the object side (text-only memories)",
 )

@@ -87,5 +87,7 @@ register(
     EmbodiedRAG,
     group=LLM_RERANKING,
     paper_name="EmbodiedRAG",
+    needs=EmbodiedRAG.needs,
+    input_kind="visual",
     description="visual-text cosine top 20, LLM rerank with full captions and 1-hop subgraphs (3 neighbours)",
 )

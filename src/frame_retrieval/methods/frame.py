@@ -26,7 +26,6 @@ import hashlib
 import json
 import logging
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -54,50 +53,36 @@ def probe_key(train: TrainingData, input_kind: str, config: dict[str, Any]) -> s
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def fit_probes(train: TrainingData, input_kind: str, seed: int, progress: bool = False) -> Any:
-    """Train (or load from ``resources["probes_dir"]``) the probes of ``input_kind`` on the training pool.
+def fit_probes(train: TrainingData, input_kind: str, epochs: int | None = None, method: str = "frame") -> Any:
+    """Train (or load from ``resources.probes_dir``) the probes of ``input_kind`` on the training pool.
 
-    The validation report (per-attribute AP on the protocol's validation scenes) is written beside the probes.
+    Training is :func:`frame_retrieval.probes.pipeline.train_on_protocol` (the pipeline of ``frame probes train``),
+    which writes the validation report beside the probes.
+
+    Args:
+        train: the fit's data; its seed seeds the probes, its settings give the run's epochs and progress.
+        input_kind: ``"vis"``, ``"vt"`` or ``"t"``.
+        epochs: the method's own epochs (wins over the run's, see :mod:`frame_retrieval.methods.settings`);
+            None: the run's setting, else the paper's 80 (``ProbeConfig.epochs``).
+        method: the method's name, for messages.
 
     Returns:
         the :class:`~frame_retrieval.probes.ProbeSet`.
     """
-    from frame_retrieval.probes import ProbeConfig, ProbeSet, probe_report
-    from frame_retrieval.probes.model import REPORT_FILE, write_json_atomic
-    from frame_retrieval.probes.pipeline import collect_inputs
+    from frame_retrieval.probes import ProbeConfig, ProbeSet
+    from frame_retrieval.probes.pipeline import train_on_protocol
 
-    cfg_kwargs: dict[str, Any] = {"seed": seed}
-    if train.config.get("epochs"):
-        cfg_kwargs["epochs"] = int(train.config["epochs"])
-    cfg = ProbeConfig(**cfg_kwargs)
+    cfg = ProbeConfig(seed=train.seed, epochs=train.config.epochs_for(epochs, ProbeConfig.epochs, method))
     key = probe_key(train, input_kind, cfg.to_dict())
-    probes_dir = train.resources.get("probes_dir")
-    target = Path(probes_dir) / f"{input_kind}-{key}" if probes_dir else None
+    probes_dir = train.resources.probes_dir
+    target = probes_dir / f"{input_kind}-{key}" if probes_dir is not None else None
     if target is not None and (target / "manifest.json").exists():
         logger.info("reusing probes %s", target)
         return ProbeSet.load(target)
-    protocol, store = train.protocol, train.store
-    if protocol is None or store is None:
+    if train.protocol is None or train.store is None:
         raise ValueError("FRAME needs TrainingData.protocol and .store to train its probes.")
-    pool = protocol.train_pool
-    train_ids = [s for s in protocol.splits["train"] if s in pool]
-    X, Y, encoders = collect_inputs(store, train_ids, input_kind, pool, progress)
-    from frame_retrieval.probes import train_probes
-
-    t0 = time.perf_counter()
-    probes = train_probes(X, Y, cfg, progress=progress, input_kind=input_kind, encoders=encoders,
-                          extra={"n_train_objects": int(X.shape[0]), "probe_key": key})
-    train_s = time.perf_counter() - t0
-    if target is not None:
-        probes.save(target)
-        val_ids = list(protocol.splits.get("val", []))
-        if val_ids:
-            X_val, Y_val, _ = collect_inputs(store, val_ids, input_kind, None, False)
-            report = probe_report(probes, X_val, Y_val)
-            report["train_seconds"] = round(train_s, 2)
-            report["n_train_objects"] = int(X.shape[0])
-            report["synthetic"] = bool(getattr(protocol, "synthetic", False))
-            write_json_atomic(target / REPORT_FILE, report)
+    probes, _ = train_on_protocol(train.protocol, train.store, input_kind, cfg, target, train.config.progress,
+                                  extra={"probe_key": key})
     return probes
 
 
@@ -108,19 +93,24 @@ class FrameRetriever:
         input_kind: ``"vis"``, ``"vt"`` or ``"t"`` (probe input, see :mod:`frame_retrieval.probes.inputs`).
         decomposer: ``"lexicon"`` (default), ``"llm"`` or ``"oracle"`` (ground truth: reads the composition name).
         name: registry name (for messages and results).
+        epochs: probe training epochs; None (default) takes the run's setting, else the paper's 80 (the
+            precedence of :mod:`frame_retrieval.methods.settings`).
     """
 
-    def __init__(self, input_kind: str = "vis", decomposer: str = "lexicon", name: str = "frame-vis") -> None:
+    def __init__(
+        self, input_kind: str = "vis", decomposer: str = "lexicon", name: str = "frame-vis", epochs: int | None = None
+    ) -> None:
         self.input_kind = input_kind
         self.decomposer = decomposer
         self.name = name
-        self.needs = _INPUT_ARRAYS[input_kind] | frozenset({"probes"})
+        self.epochs = epochs
+        self.needs = probe_needs(input_kind)
 
     def fit(self, train: TrainingData) -> FrameRetriever:
         from frame_retrieval.queries import get_decomposer
 
-        self.probes_ = fit_probes(train, self.input_kind, train.seed, bool(train.config.get("progress", False)))
-        shared = train.resources.get("decomposer")
+        self.probes_ = fit_probes(train, self.input_kind, self.epochs, self.name)
+        shared = train.resources.decomposer
         if shared is not None and getattr(shared, "name", "") == self.decomposer:
             self.decomposer_ = shared
         else:
@@ -177,13 +167,26 @@ def _factory(input_kind: str, decomposer: str, name: str) -> Any:
     return make
 
 
-register("frame-vis", _factory("vis", "lexicon", "frame-vis"), ATTRIBUTE_COMPOSITIONAL, "FRAME-Vis",
-         "FRAME: lexicon decomposition, learned probes on the visual embedding, cached evidence")
-register("frame-vt", _factory("vt", "lexicon", "frame-vt"), ATTRIBUTE_COMPOSITIONAL, "FRAME-VT",
-         "FRAME on [l2norm(visual); l2norm(caption text)]")
-register("frame-oracle-vis", _factory("vis", "oracle", "frame-oracle-vis"), ATTRIBUTE_COMPOSITIONAL,
-         "FRAME-Vis (oracle decomposition)", "ground-truth decomposition: isolates readout error from decomposition error")
-register("frame-t", _factory("t", "lexicon", "frame-t"), ATTRIBUTE_COMPOSITIONAL, "FRAME-T",
-         "FRAME on caption embeddings only (text-only memories)")
-register("frame-oracle-t", _factory("t", "oracle", "frame-oracle-t"), ATTRIBUTE_COMPOSITIONAL,
-         "FRAME-T (oracle decomposition)", "text-only FRAME with ground-truth decomposition")
+#: registry input kind of each probe input kind (``t``: the text-only variants).
+REGISTRY_INPUT_KINDS = {"vis": "visual", "vt": "visual", "t": "text-only"}
+
+
+def probe_needs(input_kind: str) -> frozenset[str]:
+    """What a FRAME variant on probe input ``input_kind`` reads: the input's scene arrays and trained probes."""
+    return _INPUT_ARRAYS[input_kind] | frozenset({"probes"})
+
+
+def register_variant(name: str, input_kind: str, decomposer: str, paper_name: str, description: str) -> None:
+    """Register one FRAME variant (its needs and input kind follow from ``input_kind``)."""
+    register(name, _factory(input_kind, decomposer, name), ATTRIBUTE_COMPOSITIONAL, paper_name, description,
+             needs=probe_needs(input_kind), input_kind=REGISTRY_INPUT_KINDS[input_kind])
+
+
+register_variant("frame-vis", "vis", "lexicon", "FRAME-Vis",
+                 "FRAME: lexicon decomposition, learned probes on the visual embedding, cached evidence")
+register_variant("frame-vt", "vt", "lexicon", "FRAME-VT", "FRAME on [l2norm(visual); l2norm(caption text)]")
+register_variant("frame-oracle-vis", "vis", "oracle", "FRAME-Vis (oracle decomposition)",
+                 "ground-truth decomposition: isolates readout error from decomposition error")
+register_variant("frame-t", "t", "lexicon", "FRAME-T", "FRAME on caption embeddings only (text-only memories)")
+register_variant("frame-oracle-t", "t", "oracle", "FRAME-T (oracle decomposition)",
+                 "text-only FRAME with ground-truth decomposition")

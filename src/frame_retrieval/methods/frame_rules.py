@@ -24,13 +24,12 @@ Exclusions enter every rule as ``1 - s_e`` with their weight; hedged weights as 
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from frame_retrieval.methods.base import TrainingData
-from frame_retrieval.methods.frame import FrameRetriever
+from frame_retrieval.methods.frame import REGISTRY_INPUT_KINDS, FrameRetriever, probe_needs
 from frame_retrieval.methods.registry import ATTRIBUTE_COMPOSITIONAL, register
 from frame_retrieval.rules import PlattCalibration, get_rule
 
@@ -59,8 +58,8 @@ def fit_calibration(train: TrainingData, probes: Any, input_kind: str) -> PlattC
     if not val_ids:
         raise ValueError("Calibrated FRAME rules need a validation split (its objects' labels fit the Platt maps).")
     memo_key = (probes.hash, val_ids)
-    probes_dir = train.resources.get("probes_dir")
-    path = Path(probes_dir) / "calibration" / f"{input_kind}-{probes.hash[:16]}.json" if probes_dir else None
+    probes_dir = train.resources.probes_dir
+    path = probes_dir / "calibration" / f"{input_kind}-{probes.hash[:16]}.json" if probes_dir is not None else None
     if memo_key in _CAL_MEMO:
         # Fitted earlier in this process (e.g. for the same probes in another run folder): still leave the
         # cached file beside this run's probes, as a first fit would.
@@ -96,12 +95,12 @@ class FrameRuleRetriever(FrameRetriever):
 
     Args:
         rule: a rule name (``"geo"``, ``"softmin"``, ``"cal"``, ``"calgeo"``, ``"calsoftmin"``, ``"calcover"``).
-        input_kind, decomposer, name: as :class:`~frame_retrieval.methods.frame.FrameRetriever`.
+        input_kind, decomposer, name, epochs: as :class:`~frame_retrieval.methods.frame.FrameRetriever`.
     """
 
     def __init__(self, rule: str = "geo", input_kind: str = "vis", decomposer: str = "lexicon",
-                 name: str = "frame-geo-vis") -> None:
-        super().__init__(input_kind=input_kind, decomposer=decomposer, name=name)
+                 name: str = "frame-geo-vis", epochs: int | None = None) -> None:
+        super().__init__(input_kind=input_kind, decomposer=decomposer, name=name, epochs=epochs)
         self.rule = rule
 
     def fit(self, train: TrainingData) -> FrameRuleRetriever:
@@ -136,4 +135,5 @@ for _kind, _paper in _KINDS.items():
     for _rule in RULE_METHODS:
         _name = method_name(_rule, _kind)
         register(_name, _factory(_rule, _kind, _name), ATTRIBUTE_COMPOSITIONAL, f"{_paper} ({_rule})",
-                 f"{_paper} probes and cache, scored by the {_rule!r} rule: {get_rule(_rule).description} (ours)")
+                 f"{_paper} probes and cache, scored by the {_rule!r} rule: {get_rule(_rule).description} (ours)",
+                 needs=probe_needs(_kind), input_kind=REGISTRY_INPUT_KINDS[_kind])

@@ -134,5 +134,7 @@ register(
     FrameZeroShot,
     group=ATTRIBUTE_COMPOSITIONAL,
     paper_name="FRAME-ZS",
+    needs=FrameZeroShot.needs,
+    input_kind="visual",
     description="FRAME decomposition and score rule with zero-shot prompt-cosine attribute scores",
 )

@@ -203,6 +203,8 @@ register(
     HOVSG,
     group=LLM_RERANKING,
     paper_name="HOV-SG",
+    needs=HOVSG.needs,
+    input_kind="caption",
     description="LLM decomposes into room/category/attributes, room + category filter (top 30), LLM rerank "
     "with full captions",
 )

@@ -1,10 +1,17 @@
 """The method registry: names -> factories, with the paper's grouping and helpful failures.
 
-Method modules register themselves at import time::
+Method modules register themselves at import time, with the facts the harness and the report read without
+building the method (mteb's model metadata)::
 
     from frame_retrieval.methods.registry import register
     register("frame-vis", FrameRetriever, group=ATTRIBUTE_COMPOSITIONAL, paper_name="FRAME-Vis",
-             description="learned probes on visual embeddings, lexicon decomposition")
+             description="learned probes on visual embeddings, lexicon decomposition",
+             needs=frozenset({"visual", "probes"}), input_kind="visual")
+
+A spec's ``needs`` must equal the ``needs`` of the method its factory makes (the conformance test checks it for
+every registered method). The order of the methods (``list_methods``, the report's tables) is the paper's table
+3: group by group (:data:`GROUPS`), the paper's methods in its order (:data:`frame_retrieval.vocab.PAPER_MAIN_TABLE`),
+then ours by name; it does not depend on which module was imported first.
 
 Every module and sub-package of :mod:`frame_retrieval.methods` (except ``base`` and ``registry``) is imported the
 first time the registry is queried, so dropping a new module into ``methods/`` is enough to make it available.
@@ -24,7 +31,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from frame_retrieval.methods.base import Retriever
+from frame_retrieval.methods.base import ARRAY_NEEDS, RESOURCE_NEEDS, Retriever
+from frame_retrieval.vocab import PAPER_MAIN_TABLE
 
 logger = logging.getLogger(__name__)
 
@@ -36,8 +44,18 @@ LLM_RERANKING = "Retrieval-then-LLM reranking"
 ATTRIBUTE_COMPOSITIONAL = "Attribute-compositional"
 GROUPS: tuple[str, ...] = (ZERO_SHOT, LEARNED_EMBEDDING, LLM_RANKING, LLM_RERANKING, ATTRIBUTE_COMPOSITIONAL)
 
+#: What a method's object side reads, which decides the memories ``frame bench`` runs it on by default:
+#: ``"visual"`` (visual embeddings, perhaps captions too: memories with visual embeddings), ``"caption"`` (caption
+#: embeddings only, the paper's own caption methods: every memory), ``"text-only"`` (the caption-only variant of a
+#: visual method, e.g. ``biencoder-t``: text-only memories only).
+INPUT_KINDS: tuple[str, ...] = ("visual", "caption", "text-only")
+#: Order within a group of a method the paper's table 3 does not have (after the paper's; ties sort by name).
+OURS_ORDER = 100
+#: Order within a group of the paper's methods: their position in its table 3.
+PAPER_ORDER: dict[str, int] = {name: i for i, name in enumerate(PAPER_MAIN_TABLE)}
+
 _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9_.\-]*$")
-_SKIP_MODULES = frozenset({"base", "registry"})
+_SKIP_MODULES = frozenset({"base", "registry", "settings"})
 
 
 @dataclass(frozen=True)
@@ -50,6 +68,10 @@ class MethodSpec:
         group: one of :data:`GROUPS`.
         paper_name: the name the paper's tables use (``"FRAME-Vis"``), or ours for methods beyond the paper.
         description: one line for ``--help`` and reports.
+        needs: the scene arrays (:data:`~frame_retrieval.methods.base.ARRAY_NEEDS`) and resources
+            (:data:`~frame_retrieval.methods.base.RESOURCE_NEEDS`) the method reads; equal to its instances' needs.
+        input_kind: one of :data:`INPUT_KINDS`; ``"visual"`` exactly when ``needs`` holds ``"visual"``.
+        order: position within the group (:data:`PAPER_ORDER` for the paper's methods, :data:`OURS_ORDER` else).
     """
 
     name: str
@@ -57,6 +79,44 @@ class MethodSpec:
     group: str
     paper_name: str
     description: str
+    needs: frozenset[str]
+    input_kind: str
+    order: int = OURS_ORDER
+
+    def __post_init__(self) -> None:
+        if not _NAME_RE.match(self.name):
+            raise ValueError(
+                f"Method name {self.name!r} is not allowed: use lower-case letters, digits, '-', '_' or '.', "
+                "starting with a letter or digit (e.g. 'frame-vis')."
+            )
+        if self.group not in GROUPS:
+            raise ValueError(
+                f"Method {self.name!r}: group {self.group!r} is not one of the paper's groups: {', '.join(GROUPS)}."
+            )
+        if not callable(self.factory):
+            raise TypeError(
+                f"Method {self.name!r}: factory must be callable (a class or function); "
+                f"got {type(self.factory).__name__}."
+            )
+        unknown = sorted(set(self.needs) - ARRAY_NEEDS - RESOURCE_NEEDS)
+        if unknown:
+            raise ValueError(
+                f"Method {self.name!r}: unknown needs {unknown}; allowed: {sorted(ARRAY_NEEDS | RESOURCE_NEEDS)}."
+            )
+        if self.input_kind not in INPUT_KINDS:
+            raise ValueError(
+                f"Method {self.name!r}: input_kind must be one of {', '.join(INPUT_KINDS)}; got {self.input_kind!r}."
+            )
+        if (self.input_kind == "visual") != ("visual" in self.needs):
+            raise ValueError(
+                f"Method {self.name!r}: input_kind {self.input_kind!r} does not match its needs {sorted(self.needs)} "
+                "(input_kind 'visual' exactly when it needs the 'visual' array)."
+            )
+
+    @property
+    def sort_key(self) -> tuple[int, int, str]:
+        """(group position, order, name): the order of :func:`list_methods` and of the report's tables."""
+        return GROUPS.index(self.group), self.order, self.name
 
 
 _REGISTRY: dict[str, MethodSpec] = {}
@@ -70,6 +130,9 @@ def register(
     paper_name: str,
     description: str,
     *,
+    needs: frozenset[str],
+    input_kind: str,
+    order: int | None = None,
     replace: bool = False,
 ) -> MethodSpec:
     """Register a method under ``name``.
@@ -80,25 +143,19 @@ def register(
         group: the paper's grouping, one of :data:`GROUPS`.
         paper_name: display name (the paper's where the paper has the method).
         description: one-line description.
+        needs: what the method reads (as its instances' ``needs``).
+        input_kind: one of :data:`INPUT_KINDS`.
+        order: position within the group (default: :data:`PAPER_ORDER`, else :data:`OURS_ORDER`).
         replace: allow re-registering an existing name (otherwise a duplicate is an error).
 
     Returns:
         The stored :class:`MethodSpec`.
     """
-    if not _NAME_RE.match(name):
-        raise ValueError(
-            f"Method name {name!r} is not allowed: use lower-case letters, digits, '-', '_' or '.', "
-            "starting with a letter or digit (e.g. 'frame-vis')."
-        )
-    if group not in GROUPS:
-        raise ValueError(f"Method {name!r}: group {group!r} is not one of the paper's groups: {', '.join(GROUPS)}.")
-    if not callable(factory):
-        raise TypeError(
-            f"Method {name!r}: factory must be callable (a class or function); got {type(factory).__name__}."
-        )
+    spec = MethodSpec(name=name, factory=factory, group=group, paper_name=paper_name, description=description,
+                      needs=frozenset(needs), input_kind=input_kind,
+                      order=PAPER_ORDER.get(name, OURS_ORDER) if order is None else order)
     if name in _REGISTRY and not replace:
         raise ValueError(f"Method {name!r} is already registered; pass replace=True to override it.")
-    spec = MethodSpec(name=name, factory=factory, group=group, paper_name=paper_name, description=description)
     _REGISTRY[name] = spec
     logger.debug("registered method %s (%s)", name, group)
     return spec
@@ -159,7 +216,8 @@ def get_method(name: str, /, **kwargs: Any) -> Retriever:
 
 
 def list_methods(group: str | None = None) -> list[str]:
-    """Registered method names, grouped in the paper's order (:data:`GROUPS`), then in registration order.
+    """Registered method names in the paper's order: by group (:data:`GROUPS`), then :attr:`MethodSpec.order`,
+    then name.
 
     Args:
         group: only the methods of this group.
@@ -167,8 +225,7 @@ def list_methods(group: str | None = None) -> list[str]:
     _load_builtins()
     if group is not None and group not in GROUPS:
         raise ValueError(f"Unknown group {group!r}; the groups are: {', '.join(GROUPS)}.")
-    specs = list(_REGISTRY.values())
-    specs.sort(key=lambda s: GROUPS.index(s.group))  # stable: registration order within a group
+    specs = sorted(_REGISTRY.values(), key=lambda s: s.sort_key)
     return [s.name for s in specs if group is None or s.group == group]
 
 
@@ -190,9 +247,12 @@ def parse_method_list(text: str) -> list[str]:
 __all__ = [
     "ATTRIBUTE_COMPOSITIONAL",
     "GROUPS",
+    "INPUT_KINDS",
     "LEARNED_EMBEDDING",
     "LLM_RANKING",
     "LLM_RERANKING",
+    "OURS_ORDER",
+    "PAPER_ORDER",
     "ZERO_SHOT",
     "MethodSpec",
     "UnknownMethodError",

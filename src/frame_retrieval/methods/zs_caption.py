@@ -37,5 +37,7 @@ register(
     ZeroShotCaption,
     group=ZERO_SHOT,
     paper_name="ZS-Caption",
+    needs=ZeroShotCaption.needs,
+    input_kind="caption",
     description="zero-shot cosine between the query's and each object caption's sentence embedding",
 )

@@ -83,5 +83,7 @@ register(
     ZeroShotVisualCaption,
     group=ZERO_SHOT,
     paper_name="ZS-V+C",
+    needs=ZeroShotVisualCaption.needs,
+    input_kind="visual",
     description=f"reciprocal rank fusion (k={RRF_K}) of the ZS-Visual and ZS-Caption rankings",
 )

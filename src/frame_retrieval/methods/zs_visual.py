@@ -29,5 +29,7 @@ register(
     ZeroShotVisual,
     group=ZERO_SHOT,
     paper_name="ZS-Visual",
+    needs=ZeroShotVisual.needs,
+    input_kind="visual",
     description="zero-shot cosine between the query's visual-space text embedding and each object's visual embedding",
 )

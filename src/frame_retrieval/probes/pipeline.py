@@ -86,6 +86,63 @@ def _memory_root(protocol: Any, protocol_dir: Path, memory: str | os.PathLike[st
     return root
 
 
+def train_on_protocol(
+    protocol: Any,
+    store: Any,
+    input_kind: str,
+    config: ProbeConfig,
+    out: str | os.PathLike[str] | None,
+    progress: bool = False,
+    extra: Mapping[str, Any] | None = None,
+) -> tuple[ProbeSet, dict[str, Any] | None]:
+    """The one probe pipeline: train on a protocol's asset-disjoint training pool, save, report validation AP.
+
+    Used by ``frame probes train`` (:func:`train_from_protocol`) and by every FRAME variant's fit inside
+    ``frame bench`` (:func:`frame_retrieval.methods.frame.fit_probes`).
+
+    Args:
+        protocol: the loaded :class:`~frame_retrieval.protocol.model.Protocol`.
+        store: the memory store the protocol was built on.
+        input_kind: probe input kind (``"vis"``, ``"vt"``, ``"t"``).
+        config: the probe hyper-parameters.
+        out: where to write ``probes.safetensors``, ``manifest.json`` and ``report.json`` (None: keep in memory,
+            no report).
+        extra: provenance recorded in the manifest (``n_train_objects`` is added).
+
+    Returns:
+        (the probes, the validation report: :func:`frame_retrieval.probes.report.probe_report` on the protocol's
+        validation scenes with ``train_seconds``, ``n_train_objects`` and ``synthetic``; None without ``out`` or
+        without validation scenes).
+    """
+    from frame_retrieval.probes.report import probe_report
+    from frame_retrieval.probes.train import train_probes
+
+    check_input_kind(input_kind)
+    pool = protocol.train_pool
+    train_ids = [s for s in protocol.splits["train"] if s in pool]
+    X, Y, encoders = collect_inputs(store, train_ids, input_kind, pool, progress)
+    logger.info(
+        "training pool: %d objects from %d scenes, input %s d=%d", X.shape[0], len(train_ids), input_kind, X.shape[1]
+    )
+    t0 = time.perf_counter()
+    probes = train_probes(X, Y, config, progress=progress, input_kind=input_kind, encoders=encoders,
+                          extra={**(extra or {}), "n_train_objects": int(X.shape[0])})
+    train_s = time.perf_counter() - t0
+    if out is None:
+        return probes, None
+    probes.save(out)
+    val_ids = list(protocol.splits.get("val", []))
+    if not val_ids:
+        return probes, None
+    X_val, Y_val, _ = collect_inputs(store, val_ids, input_kind, None, progress)
+    report = probe_report(probes, X_val, Y_val)
+    report["train_seconds"] = round(train_s, 2)
+    report["n_train_objects"] = int(X.shape[0])
+    report["synthetic"] = bool(getattr(protocol, "synthetic", False))
+    write_json_atomic(Path(out) / REPORT_FILE, report)
+    return probes, report
+
+
 def train_from_protocol(
     protocol_dir: str | os.PathLike[str],
     input_kind: str,
@@ -94,56 +151,31 @@ def train_from_protocol(
     progress: bool = False,
     memory: str | os.PathLike[str] | None = None,
 ) -> tuple[ProbeSet, dict[str, Any]]:
-    """Train probes on a protocol's asset-disjoint training pool, report validation AP, save both into ``out``.
+    """``frame probes train``: :func:`train_on_protocol` on a protocol folder and its (or the given) memory.
 
-    Writes ``out/probes.safetensors``, ``out/manifest.json`` and ``out/report.json`` (the validation report,
-    :func:`frame_retrieval.probes.report.probe_report` on the protocol's validation scenes).
+    Writes ``out/probes.safetensors``, ``out/manifest.json`` and ``out/report.json``.
 
     Returns:
         (the probes, the report dict).
     """
     from frame_retrieval.memory.db import location_key, open_reader
-    from frame_retrieval.probes.report import probe_report
-    from frame_retrieval.probes.train import train_probes
     from frame_retrieval.protocol.model import Protocol
 
     check_input_kind(input_kind)
-    cfg = config or ProbeConfig()
     pdir = Path(protocol_dir)
     protocol = Protocol.load(pdir)
     root = _memory_root(protocol, pdir, memory)
     store = open_reader(root)
     pool = protocol.train_pool
-    splits = protocol.splits
-    train_ids = [s for s in splits["train"] if s in pool]
-    X, Y, encoders = collect_inputs(store, train_ids, input_kind, pool, progress)
-    logger.info(
-        "training pool: %d objects from %d scenes, input %s d=%d", X.shape[0], len(train_ids), input_kind, X.shape[1]
-    )
-    t0 = time.perf_counter()
-    probes = train_probes(
-        X,
-        Y,
-        cfg,
-        progress=progress,
-        input_kind=input_kind,
-        encoders=encoders,
-        extra={
-            "protocol": str(pdir.resolve()),
-            "memory_root": location_key(root),
-            "memory_hash": protocol.memory_hash,
-            "n_train_objects": int(X.shape[0]),
-            "n_train_scenes": len(train_ids),
-        },
-    )
-    train_s = time.perf_counter() - t0
-    X_val, Y_val, _ = collect_inputs(store, splits["val"], input_kind, None, progress)
-    report = probe_report(probes, X_val, Y_val)
-    report["train_seconds"] = round(train_s, 2)
-    report["n_train_objects"] = int(X.shape[0])
-    report["synthetic"] = bool(protocol.synthetic)
-    probes.save(out)
-    write_json_atomic(Path(out) / REPORT_FILE, report)
+    extra = {
+        "protocol": str(pdir.resolve()),
+        "memory_root": location_key(root),
+        "memory_hash": protocol.memory_hash,
+        "n_train_scenes": len([s for s in protocol.splits["train"] if s in pool]),
+    }
+    probes, report = train_on_protocol(protocol, store, input_kind, config or ProbeConfig(), out, progress, extra)
+    if report is None:
+        raise ValueError(f"The protocol in {pdir} has no validation scenes to report the probes' AP on.")
     return probes, report
 
 
