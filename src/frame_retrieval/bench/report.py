@@ -45,33 +45,11 @@ from frame_retrieval._wording import fix
 from frame_retrieval.bench import plots
 from frame_retrieval.bench.metrics import METRIC_NAMES, pair_metrics, summarize
 from frame_retrieval.bench.results import PairRow, ResultFile, atomic_write_text, load_results
+from frame_retrieval.methods.registry import GROUPS, OURS_ORDER, MethodSpec, get_spec
 
 logger = logging.getLogger(__name__)
 
-#: The paper's table 3 groups, in order (mirrors ``methods.registry.GROUPS``; kept here so reports need no registry).
-GROUP_ORDER: tuple[str, ...] = (
-    "Zero-shot embedding retrieval",
-    "Learned embedding retrieval",
-    "LLM-mediated ranking",
-    "Retrieval-then-LLM reranking",
-    "Attribute-compositional",
-)
 OTHER_GROUP = "Other"
-#: The paper's method names and groups, for rows of methods the paper has but we did not run.
-PAPER_METHODS: dict[str, tuple[str, str]] = {
-    "zs-visual": ("ZS-Visual", GROUP_ORDER[0]),
-    "zs-caption": ("ZS-Caption", GROUP_ORDER[0]),
-    "zs-vc": ("ZS-V+C", GROUP_ORDER[0]),
-    "biencoder": ("BiEncoder", GROUP_ORDER[1]),
-    "crossencoder": ("CrossEncoder", GROUP_ORDER[1]),
-    "cg-llm": ("CG-LLM", GROUP_ORDER[2]),
-    "bbq": ("BBQ", GROUP_ORDER[2]),
-    "embodiedrag": ("EmbodiedRAG", GROUP_ORDER[3]),
-    "hovsg": ("HOV-SG", GROUP_ORDER[3]),
-    "frame-zs": ("FRAME-ZS", GROUP_ORDER[4]),
-    "frame-vis": ("FRAME-Vis", GROUP_ORDER[4]),
-    "frame-vt": ("FRAME-VT", GROUP_ORDER[4]),
-}
 FIGURES: tuple[str, ...] = (*METRIC_NAMES, "latency_ms", "decompose_ms", "score_ms")
 PROBE_KIND_INDEX: dict[str, int] = {"vis": 0, "vt": 1}
 
@@ -143,28 +121,31 @@ def _per_scene(files: Sequence[ResultFile]) -> dict[str, Any]:
     }
 
 
+def _spec(name: str) -> MethodSpec | None:
+    try:
+        return get_spec(name)
+    except KeyError:  # results of a method that is not registered here (a plugin, a script's method)
+        return None
+
+
 def _method_info(name: str, files: Sequence[ResultFile]) -> tuple[str, str]:
-    """(group, display name) from the result metadata, else the paper's table, else the registry."""
+    """(group, display name) from the result metadata, else the registry."""
     meta = files[0].meta
     group, display = meta.group, meta.paper_name
-    if (group is None or display is None) and name in PAPER_METHODS:
-        display = display or PAPER_METHODS[name][0]
-        group = group or PAPER_METHODS[name][1]
-    if group is None or display is None:
-        try:
-            from frame_retrieval.methods.registry import get_spec
-
-            spec = get_spec(name)
-            group, display = group or spec.group, display or spec.paper_name
-        except (KeyError, ImportError) as exc:
-            logger.debug("no registry entry for %s: %s", name, exc)
+    spec = _spec(name) if group is None or display is None else None
+    if spec is not None:
+        group, display = group or spec.group, display or spec.paper_name
     return group or OTHER_GROUP, display or name
 
 
+def _group_key(group: str) -> int:
+    return GROUPS.index(group) if group in GROUPS else len(GROUPS)
+
+
 def _order_key(name: str, group: str) -> tuple[int, int, str]:
-    gi = GROUP_ORDER.index(group) if group in GROUP_ORDER else len(GROUP_ORDER)
-    paper = list(PAPER_METHODS)
-    return gi, paper.index(name) if name in paper else len(paper), name
+    """The registry's order (:attr:`MethodSpec.sort_key`: group, the paper's order, then name) in ``group``."""
+    spec = _spec(name)
+    return _group_key(group), spec.order if spec is not None else OURS_ORDER, name
 
 
 def _split_tables(by_method: Mapping[str, list[ResultFile]]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -449,14 +430,15 @@ def _markdown(rep: dict[str, Any], used: Sequence[ResultFile]) -> str:
     ]
     paper = vocab.PAPER_MAIN_TABLE
     shown = set(rep["methods"])
-    group_rows: dict[str, list[tuple[str, str]]] = {g: [] for g in (*GROUP_ORDER, OTHER_GROUP)}
+    group_rows: dict[str, list[tuple[str, str]]] = {g: [] for g in (*GROUPS, OTHER_GROUP)}
     for g, ms in rep["groups"].items():
         group_rows.setdefault(g, [])
         group_rows[g] += [(m, rep["display_names"][m]) for m in ms]
-    for m, (disp, g) in PAPER_METHODS.items():
+    for m in paper:  # the paper's methods that were not run: their rows, with the paper's figures only
+        spec = get_spec(m)
         if m not in shown:
-            group_rows[g].append((m, disp))
-    for g in sorted(group_rows, key=lambda x: GROUP_ORDER.index(x) if x in GROUP_ORDER else len(GROUP_ORDER)):
+            group_rows[spec.group].append((m, spec.paper_name))
+    for g in sorted(group_rows, key=_group_key):
         rows = sorted(group_rows[g], key=lambda t: _order_key(t[0], g))
         for i, (m, disp) in enumerate(rows):
             p = paper.get(m, {})
@@ -550,4 +532,4 @@ def _markdown(rep: dict[str, Any], used: Sequence[ResultFile]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["GROUP_ORDER", "PAPER_METHODS", "render_report"]
+__all__ = ["render_report"]
