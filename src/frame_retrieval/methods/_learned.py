@@ -7,7 +7,7 @@ subclass of :class:`LearnedBaseline` adds only its network (``fit``) and its num
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from frame_retrieval.methods._baselines import (
     QueryEmbeddings,
@@ -18,6 +18,7 @@ from frame_retrieval.methods._baselines import (
 )
 from frame_retrieval.methods._torch_utils import TrainConfig
 from frame_retrieval.methods.base import TrainingData
+from frame_retrieval.methods.registry import LEARNED_EMBEDDING, register
 
 #: Scene arrays a learned baseline's object side may read.
 OBJECT_ARRAYS = ("visual", "text")
@@ -80,4 +81,19 @@ class LearnedBaseline:
         return cfg, queries, collect_units(train, self.object_array, queries, self.name)
 
 
-__all__ = ["OBJECT_ARRAYS", "LearnedBaseline"]
+def register_pair(cls: Any, paper_name: str, description: str) -> None:
+    """Register a learned baseline (a subclass of :class:`LearnedBaseline` with ``fit`` and ``rank``; object side
+    ``"visual"``) and its text-only variant ``<base_name>-t`` (object side ``"text"``)."""
+
+    def text_variant(**kwargs: Any) -> Any:
+        return cls(object_array="text", **kwargs)
+
+    text_variant.__doc__ = f"{paper_name} with the caption embedding as the object side (text-only memories)."
+    register(cls.base_name, cls, LEARNED_EMBEDDING, paper_name, description,
+             needs=frozenset({"visual", "text_encoder"}), input_kind="visual")
+    register(f"{cls.base_name}-t", text_variant, LEARNED_EMBEDDING, f"{paper_name}-T",
+             f"{paper_name} with the caption embedding as the object side (text-only memories)",
+             needs=frozenset({"text", "text_encoder"}), input_kind="text-only")
+
+
+__all__ = ["OBJECT_ARRAYS", "LearnedBaseline", "register_pair"]

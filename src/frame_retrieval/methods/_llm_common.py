@@ -253,6 +253,13 @@ class LLMMethod:
     def _check(self) -> None:
         check_is_fitted(self, ["client_", "queries_"])
 
+    def begin(self, scene: Scene, query: str) -> tuple[float, list[int]]:
+        """Start one ranking (after checking the fit): (the clock's start, the fallback order of the scene's
+        objects by :meth:`similarity`, best first)."""
+        self._check()
+        t0 = time.perf_counter()
+        return t0, order_by(self.similarity(scene, query))
+
     def similarity(self, scene: Scene, query: str) -> np.ndarray:
         """``[n_objects]`` cosine between the query (fallback encoder) and the scene's normalised fallback array."""
         if self.fallback_array == "text":

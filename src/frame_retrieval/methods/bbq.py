@@ -18,7 +18,6 @@ an unusable stage-2 answer keeps the stage-1 order.
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Sequence
 
 from frame_retrieval.memory.model import Scene
@@ -29,7 +28,6 @@ from frame_retrieval.methods._llm_common import (
     format_xyz,
     full_ranking,
     full_text,
-    order_by,
     rank_result,
     short_text,
 )
@@ -106,10 +104,8 @@ class BBQ(LLMMethod):
         self.stage2_max_tokens = stage2_max_tokens
 
     def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
-        self._check()
-        t0 = time.perf_counter()
+        t0, fallback = self.begin(scene, query)
         n = scene.n_objects
-        fallback = order_by(self.similarity(scene, query))
         if n == 0:
             return rank_result(scene, [], 0.0, t0)
         keep = min(self.keep, n)
@@ -122,13 +118,7 @@ class BBQ(LLMMethod):
         return rank_result(scene, full_ranking(n, stage2, candidates, fallback), ms1 + ms2, t0)
 
 
-register(
-    "bbq",
-    BBQ,
-    group=LLM_RANKING,
-    paper_name="BBQ",
-    needs=BBQ.needs,
-    input_kind="caption",
-    description="LLM keeps up to 15 candidates from short captions, then reranks them with full captions, "
-    "3D position/extent and edges",
-)
+register("bbq", BBQ, LLM_RANKING, "BBQ",
+         "LLM keeps up to 15 candidates from short captions, then reranks them with full captions, "
+         "3D position/extent and edges",
+         needs=BBQ.needs, input_kind="caption")

@@ -26,9 +26,8 @@ import numpy as np
 
 from frame_retrieval.memory.model import Scene
 from frame_retrieval.methods._baselines import SceneCache, finish, l2_rows, mlp_forward, object_array
-from frame_retrieval.methods._learned import LearnedBaseline
+from frame_retrieval.methods._learned import LearnedBaseline, register_pair
 from frame_retrieval.methods.base import RankResult, TrainingData, check_is_fitted
-from frame_retrieval.methods.registry import LEARNED_EMBEDDING, register
 
 logger = logging.getLogger(__name__)
 
@@ -92,26 +91,4 @@ class BiEncoder(LearnedBaseline):
         return finish(scene.object_ids, self.object_vectors(scene) @ v, decompose_ms, t1)
 
 
-def biencoder_t(**kwargs: Any) -> BiEncoder:
-    """BiEncoder with the caption embedding as the object side (text-only memories)."""
-    return BiEncoder(object_array="text", **kwargs)
-
-
-register(
-    "biencoder",
-    BiEncoder,
-    group=LEARNED_EMBEDDING,
-    paper_name="BiEncoder",
-    needs=frozenset({"visual", "text_encoder"}),
-    input_kind="visual",
-    description="two MLP towers on frozen query and visual embeddings, cosine, trained with BCE (60 epochs)",
-)
-register(
-    "biencoder-t",
-    biencoder_t,
-    group=LEARNED_EMBEDDING,
-    paper_name="BiEncoder-T",
-    needs=frozenset({"text", "text_encoder"}),
-    input_kind="text-only",
-    description="BiEncoder with the caption embedding as the object side (text-only memories)",
-)
+register_pair(BiEncoder, "BiEncoder", "two MLP towers on frozen query and visual embeddings, cosine, trained with BCE (60 epochs)")

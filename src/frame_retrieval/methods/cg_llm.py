@@ -11,10 +11,9 @@ the query vs the scene's ``"text"`` array; ties in scene order). An unusable ans
 from __future__ import annotations
 
 import logging
-import time
 
 from frame_retrieval.memory.model import Scene
-from frame_retrieval.methods._llm_common import Adjacency, LLMMethod, full_ranking, order_by, rank_result, short_text
+from frame_retrieval.methods._llm_common import Adjacency, LLMMethod, full_ranking, rank_result, short_text
 from frame_retrieval.methods.base import RankResult
 from frame_retrieval.methods.registry import LLM_RANKING, register
 
@@ -66,10 +65,8 @@ class CGLLM(LLMMethod):
         self.max_tokens = max_tokens
 
     def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
-        self._check()
-        t0 = time.perf_counter()
+        t0, fallback = self.begin(scene, query)
         n = scene.n_objects
-        fallback = order_by(self.similarity(scene, query))
         if n == 0:
             return rank_result(scene, [], 0.0, t0)
         prompt = cg_llm_prompt(scene, query, self.top_k, self.neighbours)
@@ -77,12 +74,6 @@ class CGLLM(LLMMethod):
         return rank_result(scene, full_ranking(n, rows or [], fallback), llm_ms, t0)
 
 
-register(
-    "cg-llm",
-    CGLLM,
-    group=LLM_RANKING,
-    paper_name="CG-LLM",
-    needs=CGLLM.needs,
-    input_kind="caption",
-    description="one LLM call ranks objects from short captions and up to 3 scene-graph neighbours (top 20)",
-)
+register("cg-llm", CGLLM, LLM_RANKING, "CG-LLM",
+         "one LLM call ranks objects from short captions and up to 3 scene-graph neighbours (top 20)",
+         needs=CGLLM.needs, input_kind="caption")

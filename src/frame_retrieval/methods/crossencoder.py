@@ -23,9 +23,8 @@ import numpy as np
 
 from frame_retrieval.memory.model import Scene
 from frame_retrieval.methods._baselines import SceneCache, finish, l2_rows, mlp_forward, object_array
-from frame_retrieval.methods._learned import LearnedBaseline
+from frame_retrieval.methods._learned import LearnedBaseline, register_pair
 from frame_retrieval.methods.base import RankResult, TrainingData, check_is_fitted
-from frame_retrieval.methods.registry import LEARNED_EMBEDDING, register
 
 logger = logging.getLogger(__name__)
 
@@ -89,26 +88,4 @@ class CrossEncoder(LearnedBaseline):
         return finish(scene.object_ids, self.scores(scene, h_q), decompose_ms, t1)
 
 
-def crossencoder_t(**kwargs: Any) -> CrossEncoder:
-    """CrossEncoder with the caption embedding as the object side (text-only memories)."""
-    return CrossEncoder(object_array="text", **kwargs)
-
-
-register(
-    "crossencoder",
-    CrossEncoder,
-    group=LEARNED_EMBEDDING,
-    paper_name="CrossEncoder",
-    needs=frozenset({"visual", "text_encoder"}),
-    input_kind="visual",
-    description="MLP on [frozen query embedding; visual embedding] -> relevance logit, trained with BCE (60 epochs)",
-)
-register(
-    "crossencoder-t",
-    crossencoder_t,
-    group=LEARNED_EMBEDDING,
-    paper_name="CrossEncoder-T",
-    needs=frozenset({"text", "text_encoder"}),
-    input_kind="text-only",
-    description="CrossEncoder with the caption embedding as the object side (text-only memories)",
-)
+register_pair(CrossEncoder, "CrossEncoder", "MLP on [frozen query embedding; visual embedding] -> relevance logit, trained with BCE (60 epochs)")

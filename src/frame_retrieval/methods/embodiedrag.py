@@ -13,11 +13,10 @@ cosine order (ties in scene order); an unusable answer leaves the cosine order.
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Sequence
 
 from frame_retrieval.memory.model import Scene
-from frame_retrieval.methods._llm_common import Adjacency, LLMMethod, full_ranking, full_text, order_by, rank_result
+from frame_retrieval.methods._llm_common import Adjacency, LLMMethod, full_ranking, full_text, rank_result
 from frame_retrieval.methods.base import RankResult
 from frame_retrieval.methods.registry import LLM_RERANKING, register
 
@@ -68,10 +67,8 @@ class EmbodiedRAG(LLMMethod):
         self.max_tokens = max_tokens
 
     def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
-        self._check()
-        t0 = time.perf_counter()
+        t0, retrieval = self.begin(scene, query)
         n = scene.n_objects
-        retrieval = order_by(self.similarity(scene, query))
         if n == 0:
             return rank_result(scene, [], 0.0, t0)
         candidates = retrieval[: min(self.top_k, n)]
@@ -82,12 +79,6 @@ class EmbodiedRAG(LLMMethod):
         return rank_result(scene, full_ranking(n, reranked, retrieval), ms, t0)
 
 
-register(
-    "embodiedrag",
-    EmbodiedRAG,
-    group=LLM_RERANKING,
-    paper_name="EmbodiedRAG",
-    needs=EmbodiedRAG.needs,
-    input_kind="visual",
-    description="visual-text cosine top 20, LLM rerank with full captions and 1-hop subgraphs (3 neighbours)",
-)
+register("embodiedrag", EmbodiedRAG, LLM_RERANKING, "EmbodiedRAG",
+         "visual-text cosine top 20, LLM rerank with full captions and 1-hop subgraphs (3 neighbours)",
+         needs=EmbodiedRAG.needs, input_kind="visual")

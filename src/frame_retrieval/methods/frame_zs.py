@@ -129,12 +129,6 @@ class FrameZeroShot:
         return finish(scene.object_ids, scores, decompose_ms, t1)
 
 
-register(
-    "frame-zs",
-    FrameZeroShot,
-    group=ATTRIBUTE_COMPOSITIONAL,
-    paper_name="FRAME-ZS",
-    needs=FrameZeroShot.needs,
-    input_kind="visual",
-    description="FRAME decomposition and score rule with zero-shot prompt-cosine attribute scores",
-)
+register("frame-zs", FrameZeroShot, ATTRIBUTE_COMPOSITIONAL, "FRAME-ZS",
+         "FRAME decomposition and score rule with zero-shot prompt-cosine attribute scores",
+         needs=FrameZeroShot.needs, input_kind="visual")

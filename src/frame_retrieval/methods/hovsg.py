@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import logging
 import re
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -183,10 +182,8 @@ class HOVSG(LLMMethod):
         return order[: self.topk_cat]
 
     def rank(self, scene: Scene, query: str, composition: str) -> RankResult:
-        self._check()
-        t0 = time.perf_counter()
+        t0, fallback = self.begin(scene, query)
         n = scene.n_objects
-        fallback = order_by(self.similarity(scene, query))
         if n == 0:
             return rank_result(scene, [], 0.0, t0)
         dec, ms1 = self.decompose(query)
@@ -198,13 +195,7 @@ class HOVSG(LLMMethod):
         return rank_result(scene, full_ranking(n, reranked, cands, fallback), ms1 + ms2, t0)
 
 
-register(
-    "hovsg",
-    HOVSG,
-    group=LLM_RERANKING,
-    paper_name="HOV-SG",
-    needs=HOVSG.needs,
-    input_kind="caption",
-    description="LLM decomposes into room/category/attributes, room + category filter (top 30), LLM rerank "
-    "with full captions",
-)
+register("hovsg", HOVSG, LLM_RERANKING, "HOV-SG",
+         "LLM decomposes into room/category/attributes, room + category filter (top 30), LLM rerank "
+         "with full captions",
+         needs=HOVSG.needs, input_kind="caption")

@@ -32,12 +32,6 @@ class ZeroShotCaption(CosineZeroShot):
         return super().check_scene(scene)
 
 
-register(
-    "zs-caption",
-    ZeroShotCaption,
-    group=ZERO_SHOT,
-    paper_name="ZS-Caption",
-    needs=ZeroShotCaption.needs,
-    input_kind="caption",
-    description="zero-shot cosine between the query's and each object caption's sentence embedding",
-)
+register("zs-caption", ZeroShotCaption, ZERO_SHOT, "ZS-Caption",
+         "zero-shot cosine between the query's and each object caption's sentence embedding",
+         needs=ZeroShotCaption.needs, input_kind="caption")

@@ -78,12 +78,6 @@ class ZeroShotVisualCaption:
         return finish(scene.object_ids, fused, decompose_ms, t1)
 
 
-register(
-    "zs-vc",
-    ZeroShotVisualCaption,
-    group=ZERO_SHOT,
-    paper_name="ZS-V+C",
-    needs=ZeroShotVisualCaption.needs,
-    input_kind="visual",
-    description=f"reciprocal rank fusion (k={RRF_K}) of the ZS-Visual and ZS-Caption rankings",
-)
+register("zs-vc", ZeroShotVisualCaption, ZERO_SHOT, "ZS-V+C",
+         f"reciprocal rank fusion (k={RRF_K}) of the ZS-Visual and ZS-Caption rankings",
+         needs=ZeroShotVisualCaption.needs, input_kind="visual")

@@ -24,12 +24,6 @@ class ZeroShotVisual(CosineZeroShot):
     encoder_resource = "visual_text_encoder"
 
 
-register(
-    "zs-visual",
-    ZeroShotVisual,
-    group=ZERO_SHOT,
-    paper_name="ZS-Visual",
-    needs=ZeroShotVisual.needs,
-    input_kind="visual",
-    description="zero-shot cosine between the query's visual-space text embedding and each object's visual embedding",
-)
+register("zs-visual", ZeroShotVisual, ZERO_SHOT, "ZS-Visual",
+         "zero-shot cosine between the query's visual-space text embedding and each object's visual embedding",
+         needs=ZeroShotVisual.needs, input_kind="visual")

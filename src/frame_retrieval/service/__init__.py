@@ -16,8 +16,6 @@ fail with the install hint when they are missing.
 
 from __future__ import annotations
 
-import os
-from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from frame_retrieval._deps import install_hint, require
@@ -43,9 +41,8 @@ from frame_retrieval.service.server import (
 )
 
 if TYPE_CHECKING:
-    from fastapi import FastAPI
-
-    from frame_retrieval.limits import InputLimits
+    from frame_retrieval.service.app import create_app
+    from frame_retrieval.service.server import serve
 
 INSTALL_HINT = install_hint("service")
 
@@ -57,64 +54,16 @@ def require_service_dependencies() -> None:
         require(module, "service", "the FRAME HTTP service")
 
 
-def create_app(
-    memory_dir: str | os.PathLike[str],
-    probes_dir: str | os.PathLike[str],
-    decomposer: str = "lexicon",
-    *,
-    llm_config: Mapping[str, Any] | None = None,
-    write_caches: bool = False,
-    limits: InputLimits | None = None,
-    token: str | None = None,
-    service_limits: ServiceLimits | None = None,
-    refresh_s: float = 0.0,
-) -> FastAPI:
-    """Load the memory and probes once and return the FastAPI app (see :mod:`frame_retrieval.service.app`).
+def __getattr__(name: str) -> Any:
+    """:func:`create_app` (:func:`frame_retrieval.service.app.create_app`) and :func:`serve`
+    (:func:`frame_retrieval.service.server.serve`), imported on first use: they need fastapi, pydantic and uvicorn,
+    and fail with the install hint (:func:`require_service_dependencies`) when those are missing."""
+    if name in ("create_app", "serve"):
+        require_service_dependencies()
+        from frame_retrieval.service import app, server
 
-    Args:
-        memory_dir: a memory root; every scene is loaded and its eager score cache ensured in RAM.
-        probes_dir: a probe directory.
-        decomposer: default backend for requests that name none: ``"lexicon"`` | ``"target"`` | ``"llm"`` | ``"oracle"``.
-        llm_config: keyword arguments for the llm backend (``base_url``, ``model``, ``timeout_s``, ``cache_dir``).
-        write_caches: also save the scenes whose cache had to be computed back to the memory (default: RAM only).
-        limits: request body size and JSON depth limits (default :meth:`InputLimits.from_env`, i.e. the
-            ``FRAME_MAX_BODY_BYTES`` / ``FRAME_MAX_JSON_DEPTH`` variables); kept in ``app.state.input_limits``.
-        token: the bearer token every API request must carry (None: none); kept in ``app.state.token``.
-        service_limits: batch size, objects per write, write body size, LLM rate per client and cache cap.
-        refresh_s: at most this often the memory's version is read to notice other processes' changes (0: always).
-
-    Raises:
-        ImportError: fastapi/pydantic/uvicorn missing (with the install hint).
-        FileNotFoundError, ValueError: the memory or probes cannot be read or do not fit together.
-    """
-    require_service_dependencies()
-    from frame_retrieval.service.app import create_app as _create_app
-
-    return _create_app(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches,
-                       limits=limits, token=token, service_limits=service_limits, refresh_s=refresh_s)
-
-
-def serve(
-    memory_dir: str | os.PathLike[str],
-    probes_dir: str | os.PathLike[str],
-    host: str = DEFAULT_HOST,
-    port: int = DEFAULT_PORT,
-    decomposer: str = "lexicon",
-    *,
-    llm_config: Mapping[str, Any] | None = None,
-    write_caches: bool = False,
-    log_level: str = "info",
-    token: str | None = None,
-    workers: int = 1,
-) -> None:
-    """Serve the HTTP API with uvicorn until interrupted (see :func:`frame_retrieval.service.server.serve`)."""
-    require_service_dependencies()
-    from frame_retrieval.service.server import serve as _serve
-
-    _serve(
-        memory_dir, probes_dir, host, port, decomposer,
-        llm_config=llm_config, write_caches=write_caches, log_level=log_level, token=token, workers=workers,
-    )
+        return app.create_app if name == "create_app" else server.serve
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = [
