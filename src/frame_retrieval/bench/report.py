@@ -263,6 +263,87 @@ def _fmt_ms(v: float | None) -> str:
     return f"{v:,.0f}" if v >= 10 else (f"{v:.2f}" if v >= 0.1 else f"{v:.4f}")
 
 
+def _results_by_split(
+    results_dir: Path, split: str, compositions: Collection[str] | None
+) -> tuple[dict[str, dict[str, list[ResultFile]]], dict[str, str]]:
+    """(split -> method -> result files with rows, method -> why it has no rows); fails when ``split`` has none."""
+    files = load_results(results_dir)
+    if compositions is not None:
+        keep = set(compositions)
+        filtered = [replace(f, rows=[r for r in f.rows if r.composition in keep]) for f in files]
+        files = [f for f in filtered if f.meta.skipped or f.rows]
+    if not files:
+        raise FileNotFoundError(f"No result files under {results_dir}; run `frame bench --out {results_dir}` first.")
+
+    by_split: dict[str, dict[str, list[ResultFile]]] = defaultdict(lambda: defaultdict(list))
+    skipped: dict[str, str] = {}
+    for f in files:
+        if f.meta.skipped or not f.rows:
+            skipped[f.meta.method] = f.meta.skipped or "no pairs evaluated"
+            continue
+        by_split[f.meta.split][f.meta.method].append(f)
+    if split not in by_split:
+        have = ", ".join(sorted(by_split)) or "none with rows"
+        first = sorted(by_split)[0] if by_split else "test"
+        raise ValueError(
+            f"No results for split {split!r} under {results_dir} (splits present: {have}); "
+            + fix(f"pass split={first!r}.", f"pass --split {first}, or evaluate {split} with `frame bench --splits {split}`.")
+        )
+    return by_split, skipped
+
+
+def _hashes(used: Sequence[ResultFile]) -> dict[str, Any]:
+    """Every hash the result files record; ``"mixed"`` where they disagree."""
+    hashes: dict[str, Any] = {}
+    for f in used:
+        for k, v in f.meta.hashes.items():
+            if v is None:
+                continue
+            hashes[k] = v if hashes.get(k, v) == v else "mixed"
+    return hashes
+
+
+def _probe_tables(probe_reports: ProbeReports) -> dict[str, Any]:
+    """input kind -> our and the paper's probe AP per family group, and per attribute."""
+    probes: dict[str, Any] = {}
+    for kind, doc in _load_probe_reports(probe_reports).items():
+        fam, per_attr = _probe_families(doc)
+        idx = PROBE_KIND_INDEX.get(kind)
+        paper_fam = {g: v[idx] for g, v in vocab.PAPER_PROBE_FAMILY_AP.items()} if idx is not None else {}
+        probes[kind] = {"families": fam, "paper": paper_fam, "per_attribute": per_attr}
+    return probes
+
+
+def _other_splits(by_split: Mapping[str, Mapping[str, list[ResultFile]]], split: str) -> dict[str, Any]:
+    other_splits: dict[str, Any] = {}
+    for s, ms in sorted(by_split.items()):
+        if s == split:
+            continue
+        o = sorted(ms, key=lambda m: _order_key(m, _method_info(m, ms[m])[0]))
+        t_methods, t_classes = _split_tables({m: ms[m] for m in o})
+        other_splits[s] = {"methods": t_methods, "per_class": t_classes}
+    return other_splits
+
+
+def _write_plots(report: dict[str, Any], out: Path, order: Sequence[str], labels: Mapping[str, str]) -> None:
+    """The two PNGs (per-scene box plot, per-class bars); their names go in ``report["files"]``."""
+    split, synthetic = report["split"], report["synthetic"]
+    box = plots.per_scene_boxplot(
+        {m: list(report["per_scene"][m]["scenes"].values()) for m in order},
+        out / "per_scene_p1.png",
+        labels,
+        title=f"Per-scene {split} P@1 (%)" + (" — synthetic world" if synthetic else ""),
+    )
+    bars = plots.per_class_bars(
+        {m: {c: v for c, v in report["per_class"][m].items() if c in plots.CLASSES} for m in order},
+        out / "per_class_p1.png",
+        labels,
+        paper=vocab.PAPER_PER_CLASS_P1,
+        title=f"Per-class {split} P@1 (%)" + (" — synthetic world" if synthetic else ""),
+    )
+    report["files"] = {"per_scene_png": box.name, "per_class_png": bars.name}
+
+
 def render_report(
     results_dir: str | Path,
     out_dir: str | Path | None = None,
@@ -289,29 +370,7 @@ def render_report(
     """
     results_dir = Path(results_dir)
     out = Path(out_dir) if out_dir is not None else results_dir
-    files = load_results(results_dir)
-    if compositions is not None:
-        keep = set(compositions)
-        filtered = [replace(f, rows=[r for r in f.rows if r.composition in keep]) for f in files]
-        files = [f for f in filtered if f.meta.skipped or f.rows]
-    if not files:
-        raise FileNotFoundError(f"No result files under {results_dir}; run `frame bench --out {results_dir}` first.")
-
-    by_split: dict[str, dict[str, list[ResultFile]]] = defaultdict(lambda: defaultdict(list))
-    skipped: dict[str, str] = {}
-    for f in files:
-        if f.meta.skipped or not f.rows:
-            skipped[f.meta.method] = f.meta.skipped or "no pairs evaluated"
-            continue
-        by_split[f.meta.split][f.meta.method].append(f)
-    if split not in by_split:
-        have = ", ".join(sorted(by_split)) or "none with rows"
-        first = sorted(by_split)[0] if by_split else "test"
-        raise ValueError(
-            f"No results for split {split!r} under {results_dir} (splits present: {have}); "
-            + fix(f"pass split={first!r}.", f"pass --split {first}, or evaluate {split} with `frame bench --splits {split}`.")
-        )
-
+    by_split, skipped = _results_by_split(results_dir, split, compositions)
     main = by_split[split]
     info = {m: _method_info(m, fs) for m, fs in main.items()}
     order = sorted(main, key=lambda m: _order_key(m, info[m][0]))
@@ -325,31 +384,10 @@ def render_report(
     used = [f for fs in main.values() for f in fs]
     synthetic = any(f.meta.synthetic for f in used)
     fold_ids = sorted({f.meta.fold for f in used if f.meta.fold is not None})
-    hashes: dict[str, Any] = {}
-    for f in used:
-        for k, v in f.meta.hashes.items():
-            if v is None:
-                continue
-            hashes[k] = v if hashes.get(k, v) == v else "mixed"
     pairs_per_class: dict[str, int] = defaultdict(int)
     for f in main[order[0]]:
         for r in f.rows:
             pairs_per_class[r.cls] += 1
-
-    probes: dict[str, Any] = {}
-    for kind, doc in _load_probe_reports(probe_reports).items():
-        fam, per_attr = _probe_families(doc)
-        idx = PROBE_KIND_INDEX.get(kind)
-        paper_fam = {g: v[idx] for g, v in vocab.PAPER_PROBE_FAMILY_AP.items()} if idx is not None else {}
-        probes[kind] = {"families": fam, "paper": paper_fam, "per_attribute": per_attr}
-
-    other_splits: dict[str, Any] = {}
-    for s, ms in sorted(by_split.items()):
-        if s == split:
-            continue
-        o = sorted(ms, key=lambda m: _order_key(m, _method_info(m, ms[m])[0]))
-        t_methods, t_classes = _split_tables({m: ms[m] for m in o})
-        other_splits[s] = {"methods": t_methods, "per_class": t_classes}
 
     title = "FRAME benchmark report — " + ("synthetic world" if synthetic else "real data")
     out.mkdir(parents=True, exist_ok=True)
@@ -358,7 +396,7 @@ def render_report(
         "synthetic": synthetic,
         "split": split,
         "n_folds": len(fold_ids) if fold_ids else None,
-        "hashes": hashes,
+        "hashes": _hashes(used),
         "created": max(f.meta.created for f in used),
         "machine": used[0].meta.machine,
         "methods": methods,
@@ -372,27 +410,13 @@ def render_report(
             "per_class": vocab.PAPER_PER_CLASS_P1,
             "probe_family_ap": {g: {"vis": v[0], "vt": v[1]} for g, v in vocab.PAPER_PROBE_FAMILY_AP.items()},
         },
-        "probes": probes,
-        "other_splits": other_splits,
+        "probes": _probe_tables(probe_reports),
+        "other_splits": _other_splits(by_split, split),
         "skipped": skipped,
         "files": {},
     }
-    labels = {m: info[m][1] for m in order}
     if make_plots:
-        box = plots.per_scene_boxplot(
-            {m: list(per_scene[m]["scenes"].values()) for m in order},
-            out / "per_scene_p1.png",
-            labels,
-            title=f"Per-scene {split} P@1 (%)" + (" — synthetic world" if synthetic else ""),
-        )
-        bars = plots.per_class_bars(
-            {m: {c: v for c, v in per_class[m].items() if c in plots.CLASSES} for m in order},
-            out / "per_class_p1.png",
-            labels,
-            paper=vocab.PAPER_PER_CLASS_P1,
-            title=f"Per-class {split} P@1 (%)" + (" — synthetic world" if synthetic else ""),
-        )
-        report["files"] = {"per_scene_png": box.name, "per_class_png": bars.name}
+        _write_plots(report, out, order, {m: info[m][1] for m in order})
     report["files"]["report_md"] = "report.md"
     report["files"]["report_json"] = "report.json"
     atomic_write_text(out / "report.md", _markdown(report, [f for fs in main.values() for f in fs]))
@@ -428,6 +452,32 @@ def _markdown(rep: dict[str, Any], used: Sequence[ResultFile]) -> str:
         "| Retrieval approach | Method | P@1 | paper | Hit@5 | paper | MRR | paper | mAP | paper | Latency ms | paper |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
+    lines += _main_table_rows(rep)
+    lines += _latency_and_class_sections(rep)
+    lines += _scene_and_probe_sections(rep)
+    for s, tab in rep["other_splits"].items():
+        lines += [
+            "",
+            f"## Split `{s}`",
+            "",
+            "| Method | P@1 | Hit@5 | MRR | mAP | Latency ms |",
+            "| --- | ---: | ---: | ---: | ---: | ---: |",
+        ]
+        for m, fig in tab["methods"].items():
+            vals = " | ".join(_fmt(fig[k], fig.get("std", {}).get(k)) for k in METRIC_NAMES)
+            lines.append(f"| {m} | {vals} | {_fmt_ms(fig['latency_ms'])} |")
+    if rep["skipped"]:
+        lines += ["", "## Skipped methods", ""]
+        lines += [f"- `{m}`: {why}" for m, why in sorted(rep["skipped"].items())]
+    lines += ["", "---", f"Rendered from {len(used)} result file(s) by `frame bench report`; nothing was rerun.", ""]
+    return "\n".join(lines)
+
+
+
+
+def _main_table_rows(rep: Mapping[str, Any]) -> list[str]:
+    """The main table's rows, group by group: every method run, and the paper's methods not run."""
+    lines: list[str] = []
     paper = vocab.PAPER_MAIN_TABLE
     shown = set(rep["methods"])
     group_rows: dict[str, list[tuple[str, str]]] = {g: [] for g in (*GROUPS, OTHER_GROUP)}
@@ -454,6 +504,13 @@ def _markdown(rep: dict[str, Any], used: Sequence[ResultFile]) -> str:
                 ref = _fmt_ms(p[k]) if k == "latency_ms" and k in p else _fmt(p.get(k))
                 cells += [ours, ref]
             lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _latency_and_class_sections(rep: Mapping[str, Any]) -> list[str]:
+    """The latency breakdown and the per-class P@1 table (with its plot)."""
+    split = rep["split"]
+    lines: list[str] = []
     lines += [
         "",
         "### Latency breakdown (median ms per query)",
@@ -481,6 +538,13 @@ def _markdown(rep: dict[str, Any], used: Sequence[ResultFile]) -> str:
         lines.append(f"| {rep['display_names'][m]} | " + " | ".join(cells) + " |")
     if "per_class_png" in rep["files"]:
         lines += ["", f"![Per-class P@1]({rep['files']['per_class_png']})"]
+    return lines
+
+
+def _scene_and_probe_sections(rep: Mapping[str, Any]) -> list[str]:
+    """The per-scene P@1 summary (with its plot) and, when probe reports were given, the probe AP table."""
+    split = rep["split"]
+    lines: list[str] = []
     lines += [
         "",
         f"## Per-scene P@1 ({split})",
@@ -514,22 +578,7 @@ def _markdown(rep: dict[str, Any], used: Sequence[ResultFile]) -> str:
                 for k in kinds
             ]
             lines.append(f"| {g} | " + " | ".join(cells) + " |")
-    for s, tab in rep["other_splits"].items():
-        lines += [
-            "",
-            f"## Split `{s}`",
-            "",
-            "| Method | P@1 | Hit@5 | MRR | mAP | Latency ms |",
-            "| --- | ---: | ---: | ---: | ---: | ---: |",
-        ]
-        for m, fig in tab["methods"].items():
-            vals = " | ".join(_fmt(fig[k], fig.get("std", {}).get(k)) for k in METRIC_NAMES)
-            lines.append(f"| {m} | {vals} | {_fmt_ms(fig['latency_ms'])} |")
-    if rep["skipped"]:
-        lines += ["", "## Skipped methods", ""]
-        lines += [f"- `{m}`: {why}" for m, why in sorted(rep["skipped"].items())]
-    lines += ["", "---", f"Rendered from {len(used)} result file(s) by `frame bench report`; nothing was rerun.", ""]
-    return "\n".join(lines)
+    return lines
 
 
 __all__ = ["render_report"]
