@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -229,6 +229,39 @@ class TrainingUnits:
     units: list[Unit]
 
 
+def _pool_features(
+    store: Any, scene_ids: Sequence[str], pool: Mapping[str, Sequence[str]], array: str, method: str
+) -> tuple[np.ndarray, dict[tuple[str, str], int], dict[str, list[str]]]:
+    """(object features of the training pool ``[n_pool, d]``, (scene, object) -> row, scene -> its pool objects).
+
+    A scene the pool does not list contributes all its objects.
+    """
+    rows: dict[tuple[str, str], int] = {}
+    feats: list[np.ndarray] = []
+    dim: int | None = None
+    X_dim = 0
+    pool_rows: dict[str, list[str]] = {}
+    for sid in scene_ids:
+        scene = store.load(sid)
+        arr = object_array(scene, array, method, dim)
+        dim = X_dim = int(arr.shape[1])
+        members = pool.get(sid, scene.object_ids)
+        idx = {oid: i for i, oid in enumerate(scene.object_ids)}
+        missing = [o for o in members if o not in idx]
+        if missing:
+            raise ValueError(
+                f"Method {method!r}: the protocol's training pool lists objects {missing[:3]} that scene {sid!r} of "
+                "the store does not have; the protocol was built on another memory. Rebuild it."
+            )
+        start = len(rows)
+        for k, oid in enumerate(members):
+            rows[(sid, oid)] = start + k
+        feats.append(arr[[idx[o] for o in members]])
+        pool_rows[sid] = list(members)
+    X = np.concatenate(feats, axis=0) if feats else np.zeros((0, X_dim), dtype=np.float32)
+    return X, rows, pool_rows
+
+
 def collect_units(
     train: TrainingData, array: str, queries: QueryEmbeddings, method: str, normalize: bool = True
 ) -> TrainingUnits:
@@ -252,31 +285,8 @@ def collect_units(
         raise ValueError(
             f"Method {method!r}: the protocol has no training units (no kept train pairs); nothing to fit."
         )
-    pool = proto.train_pool
-    rows: dict[tuple[str, str], int] = {}
-    feats: list[np.ndarray] = []
     scene_ids = sorted({p.scene_id for p in pairs})
-    dim: int | None = None
-    X_dim = 0
-    pool_rows: dict[str, list[str]] = {}
-    for sid in scene_ids:
-        scene = store.load(sid)
-        arr = object_array(scene, array, method, dim)
-        dim = X_dim = int(arr.shape[1])
-        members = pool.get(sid, scene.object_ids)
-        idx = {oid: i for i, oid in enumerate(scene.object_ids)}
-        missing = [o for o in members if o not in idx]
-        if missing:
-            raise ValueError(
-                f"Method {method!r}: the protocol's training pool lists objects {missing[:3]} that scene {sid!r} of "
-                "the store does not have; the protocol was built on another memory. Rebuild it."
-            )
-        start = len(rows)
-        for k, oid in enumerate(members):
-            rows[(sid, oid)] = start + k
-        feats.append(arr[[idx[o] for o in members]])
-        pool_rows[sid] = list(members)
-    X = np.concatenate(feats, axis=0) if feats else np.zeros((0, X_dim), dtype=np.float32)
+    X, rows, pool_rows = _pool_features(store, scene_ids, proto.train_pool, array, method)
     if normalize:
         X = l2_rows(X)
     qtexts: list[str] = []

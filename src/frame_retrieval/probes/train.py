@@ -132,6 +132,48 @@ def _progress(total: int, enabled: bool, desc: str) -> Any:
     return Progress(total, desc, "epoch", enabled)
 
 
+def _batched_params(torch: Any, cfg: ProbeConfig, attrs: Sequence[str], d: int, tdt: Any) -> tuple[list[Any], list[Any]]:
+    """(one Generator per attribute, the stacked parameters ``[W1 [d, A, h1], b1, W2, b2, W3, b3 [A, 1]]``).
+
+    Each attribute's initial weights come from its own Generator (:func:`attribute_seed`), exactly as an
+    independently trained probe's. W1 is held as ``[d, A, h1]`` so that layer 1 is one GEMM
+    ``[b, d] @ [d, A*h1]`` with no weight copy per step.
+    """
+    h1, h2 = cfg.hidden
+    gens = [torch.Generator().manual_seed(attribute_seed(cfg.seed, a)) for a in attrs]
+    per = [_init_params(d, h1, h2, g) for g in gens]
+    params = [torch.stack([pa[i] for pa in per]).to(tdt).requires_grad_(True) for i in range(6)]
+    params[5] = params[5].detach().reshape(len(attrs), 1).requires_grad_(True)  # b3 [A, 1]
+    params[0] = torch.stack([pa[0] for pa in per], dim=1).to(tdt).contiguous().requires_grad_(True)
+    return gens, params
+
+
+def _batched_logits(torch: Any, xb: Any, params: Sequence[Any], gens: Sequence[Any], cfg: ProbeConfig,
+                    tdt: Any) -> Any:
+    """Logits ``[A, b]`` of every probe on the batch ``xb`` ``[b, d]``, with each attribute's dropout masks drawn
+    from its own Generator (layer-1 mask, then layer-2 mask, attribute by attribute)."""
+    W1, b1, W2, b2, W3, b3 = params
+    h1, h2 = cfg.hidden
+    p1, p2 = cfg.dropout
+    b, d = int(xb.shape[0]), int(xb.shape[1])
+    n_a = len(gens)
+    h = (xb @ W1.view(d, n_a * h1)).view(b, n_a, h1).transpose(0, 1) + b1[:, None, :]  # [A, b, h1]
+    h = torch.relu(h)
+    if p1 > 0 or p2 > 0:
+        m1, m2 = [], []
+        for g in gens:
+            if p1 > 0:
+                m1.append(_dropout_mask((b, h1), p1, g, tdt))
+            if p2 > 0:
+                m2.append(_dropout_mask((b, h2), p2, g, tdt))
+    if p1 > 0:
+        h = h * torch.stack(m1)
+    h = torch.relu(torch.bmm(h, W2) + b2[:, None, :])
+    if p2 > 0:
+        h = h * torch.stack(m2)
+    return torch.bmm(h, W3)[:, :, 0] + b3
+
+
 def train_probes(
     X: np.ndarray,
     Y: np.ndarray,
@@ -174,8 +216,6 @@ def train_probes(
         )
     cols = [ATTRIBUTES.index(a) for a in attrs]
     n, d = X.shape
-    h1, h2 = cfg.hidden
-    p1, p2 = cfg.dropout
     n_a = len(attrs)
 
     Yk = Y[:, cols]
@@ -186,13 +226,7 @@ def train_probes(
     pos_weight = torch.from_numpy((n_neg / n_pos).astype(np.float32))[:, None].to(tdt)  # [A, 1]
     X_t = torch.from_numpy(X).to(tdt)
 
-    gens = [torch.Generator().manual_seed(attribute_seed(cfg.seed, a)) for a in attrs]
-    per = [_init_params(d, h1, h2, g) for g in gens]
-    params = [torch.stack([pa[i] for pa in per]).to(tdt).requires_grad_(True) for i in range(6)]
-    params[5] = params[5].detach().reshape(n_a, 1).requires_grad_(True)  # b3 [A, 1]
-    # W1 is held as [d, A, h1] so that layer 1 is one GEMM [b, d] @ [d, A*h1] with no weight copy per step
-    params[0] = torch.stack([pa[0] for pa in per], dim=1).to(tdt).contiguous().requires_grad_(True)
-    W1, b1, W2, b2, W3, b3 = params
+    gens, params = _batched_params(torch, cfg, attrs, d, tdt)
     opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
     g_data = torch.Generator().manual_seed(cfg.seed)
@@ -205,23 +239,7 @@ def train_probes(
         perm = torch.randperm(n, generator=g_data)
         for start in range(0, n, bs):
             idx = perm[start : start + bs]
-            b = int(idx.numel())
-            xb = X_t[idx]
-            h = (xb @ W1.view(d, n_a * h1)).view(b, n_a, h1).transpose(0, 1) + b1[:, None, :]  # [A, b, h1]
-            h = torch.relu(h)
-            if p1 > 0 or p2 > 0:
-                m1, m2 = [], []
-                for g in gens:
-                    if p1 > 0:
-                        m1.append(_dropout_mask((b, h1), p1, g, tdt))
-                    if p2 > 0:
-                        m2.append(_dropout_mask((b, h2), p2, g, tdt))
-            if p1 > 0:
-                h = h * torch.stack(m1)
-            h = torch.relu(torch.bmm(h, W2) + b2[:, None, :])
-            if p2 > 0:
-                h = h * torch.stack(m2)
-            z = torch.bmm(h, W3)[:, :, 0] + b3  # [A, b]
+            z = _batched_logits(torch, X_t[idx], params, gens, cfg, tdt)  # [A, b]
             yb, mb = y_t[:, idx], m_t[:, idx]
             loss_el = F.binary_cross_entropy_with_logits(z, yb, pos_weight=pos_weight, reduction="none")
             loss = ((loss_el * mb).sum(dim=1) / mb.sum(dim=1).clamp(min=1.0)).sum()
