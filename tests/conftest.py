@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 import pytest
+from tests._fixtures import require_encoders_extra
 
 # Progress lines on stderr depend on how fast the machine is (a loop prints only after it has run a while), and
 # CliRunner mixes stderr into `result.output`: keep them out of every test's output. Tests of the progress helper
@@ -24,8 +25,10 @@ def small_world(tmp_path_factory: pytest.TempPathFactory, world_cache_dir: Path)
     """The small embedded world (``--size small --seed 0``), built once per session; returns its folder.
 
     The folder is a memory root (``open_reader(path)``: its ``memory.db``) with ``world.json``, ``assets.json`` and
-    the text tower.
+    the text tower. Building it embeds the captions with the bundled MiniLM: without the ``encoders`` extra every
+    test that uses it is skipped (with the install hint), not errored.
     """
+    require_encoders_extra()
     from frame_retrieval.world import build_world
 
     out = tmp_path_factory.mktemp("small-world") / "world"

@@ -20,7 +20,7 @@ from frame_retrieval.queries import (
     tokenize,
 )
 from frame_retrieval.queries.evaluate import evaluate_decomposer, load_protocol_queries, match_result
-from frame_retrieval.vocab import ATTRIBUTES, COMPOSITIONS, FINE_TO_SUPER
+from frame_retrieval.vocab import ATTRIBUTES, COMPOSITIONS, FAMILY_OF, FINE_TO_SUPER
 
 # (query, expected weights, expected exclusions). Weights are exact: nothing else may appear.
 PHRASINGS: list[tuple[str, dict[str, float], dict[str, float]]] = [
@@ -123,7 +123,13 @@ def test_lexicon_phrasings(query: str, weights: dict[str, float], exclusions: di
 
 
 def test_lexicon_table_size() -> None:
-    assert len(PHRASINGS) >= 40
+    """The phrasing table is large enough to stand for the lexicon: at least 40 distinct queries (a repeated one
+    would count twice), expecting between them every attribute family, exclusions, and empty decompositions."""
+    queries = [q for q, _, _ in PHRASINGS]
+    assert len(set(queries)) == len(queries), "a query is listed twice"
+    assert len(queries) >= 40
+    assert {FAMILY_OF[a] for _, w, _ in PHRASINGS for a in w} == set(FAMILY_OF.values())
+    assert any(ex for _, _, ex in PHRASINGS) and any(not w and not ex for _, w, ex in PHRASINGS)
 
 
 def test_lexicon_notes() -> None:

@@ -262,8 +262,10 @@ def test_cli_query_with_oracle_backend(tmp_path: Path) -> None:
     assert scores == sorted(scores, reverse=True)
     r = CliRunner().invoke(app, [*args, "fabric_chair", "--backend", "oracle", "--lazy"])
     assert r.exit_code == 0 and "o" in r.stdout and "cat_chair=" in r.stdout
-    r = CliRunner().invoke(app, [*args.copy()[:-1], "nope", "fabric_chair", "--backend", "oracle"])
-    assert r.exit_code != 0
+    r = CliRunner().invoke(app, [*args[:-1], "nope", "fabric_chair", "--backend", "oracle"])
+    # an unknown scene is a user error (one `Error:` line naming it, a clean exit), not a crash
+    assert isinstance(r.exception, SystemExit) and r.exit_code == 2, (r.exception, r.output)
+    assert r.output.startswith("Error: ") and "has no scene 'nope'" in r.output, r.output
 
 
 def test_carry_note_shows_an_unknown_target_beside_a_non_empty_ranking() -> None:

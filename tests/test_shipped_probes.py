@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests._fixtures import random_probe_set
+from tests._fixtures import random_probe_set, require_encoders_extra
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
@@ -142,6 +142,7 @@ def test_the_shipped_caption_probes() -> None:
 
 def test_query_an_imported_captioned_map_with_no_training(tmp_path: Path) -> None:
     """The issue's promise end to end: import a ConceptGraphs export with the bundled MiniLM, query it at once."""
+    require_encoders_extra()
     from tests._import_fixtures import write_cg_json
 
     src = write_cg_json(tmp_path / "exp")

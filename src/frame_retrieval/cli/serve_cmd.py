@@ -61,6 +61,8 @@ def serve(
     try:
         from frame_retrieval.service import ServiceLimits, check_exposure, create_app, exposure_warning
         from frame_retrieval.service.server import LOG_LEVELS, TokenRequiredError, serve_settings
+    except MissingDependencyError:
+        raise  # one install hint, exit code 1 (cli.main.FrameGroup)
     except ImportError as e:
         fail(str(e))
     if not 1 <= port <= 65535:
