@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import os
+import uuid
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from tests._db import pg_base_or_skip
 from tests._fixtures import require_encoders_extra
 
 # Progress lines on stderr depend on how fast the machine is (a loop prints only after it has run a while), and
@@ -51,3 +54,33 @@ def small_world_folder(tmp_path_factory: pytest.TempPathFactory, small_world: Pa
 
     with open_reader(small_world) as store:
         return export_folder(store, tmp_path_factory.mktemp("small-world-folder") / "memory")
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def new_location(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Callable[[], str]]:
+    """A factory of fresh, empty memory locations on the engine of the parameter (an SQLite file path, or a
+    PostgreSQL URL with a schema of its own, dropped at teardown)."""
+    made: list[str] = []
+    if request.param == "sqlite":
+
+        def new_sqlite() -> str:
+            loc = str(tmp_path / f"memory-{len(made)}.db")
+            made.append(loc)
+            return loc
+
+        yield new_sqlite
+        return
+    base = pg_base_or_skip()
+    schemas: list[str] = []
+
+    def new_pg() -> str:
+        schema = f"frame_test_{uuid.uuid4().hex[:12]}"
+        schemas.append(schema)
+        return f"{base}?schema={schema}"
+
+    yield new_pg
+    import psycopg
+
+    with psycopg.connect(base, autocommit=True) as conn:
+        for schema in schemas:
+            conn.execute(f'DROP SCHEMA IF EXISTS "{schema}" CASCADE')

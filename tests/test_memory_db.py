@@ -18,8 +18,7 @@ import random
 import signal
 import sqlite3
 import time
-import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,66 +42,7 @@ from frame_retrieval.memory.db import (
     write_scenes,
 )
 
-PG_SKIP_MESSAGE = (
-    "PostgreSQL is not reachable ({why}); these tests need a real server. Run them with one on 127.0.0.1:5432 "
-    "(trust auth, database 'test', user root or postgres; e.g. `pg_ctlcluster 15 main start`), or point "
-    "FRAME_TEST_POSTGRES_URL=postgresql://USER@HOST:PORT/DBNAME at one. CI sets FRAME_REQUIRE_POSTGRES=1, where "
-    "they fail instead of skipping."
-)
 _FORK = multiprocessing.get_context("fork")
-
-
-def _pg_base() -> tuple[str | None, str]:
-    """The first PostgreSQL URL that accepts a connection, or (None, why not)."""
-    try:
-        import psycopg
-    except ImportError:
-        return None, "psycopg is not installed: pip install -e '.[postgres]'"
-    env = os.environ.get("FRAME_TEST_POSTGRES_URL")
-    urls = [env] if env else ["postgresql://root@127.0.0.1:5432/test", "postgresql://postgres@127.0.0.1:5432/test"]
-    why = ""
-    for url in urls:
-        try:
-            with psycopg.connect(url, connect_timeout=3):
-                return url, ""
-        except psycopg.Error as e:
-            why = f"{url}: {str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__}"
-    return None, why
-
-
-@pytest.fixture(params=["sqlite", "postgresql"])
-def new_location(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Callable[[], str]]:
-    """A factory of fresh, empty memory locations on the engine of the parameter (an SQLite file path, or a
-    PostgreSQL URL with a schema of its own, dropped at teardown)."""
-    made: list[str] = []
-    if request.param == "sqlite":
-
-        def new_sqlite() -> str:
-            loc = str(tmp_path / f"memory-{len(made)}.db")
-            made.append(loc)
-            return loc
-
-        yield new_sqlite
-        return
-    base, why = _pg_base()
-    if base is None:
-        msg = PG_SKIP_MESSAGE.format(why=why)
-        if os.environ.get("FRAME_REQUIRE_POSTGRES") == "1":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    schemas: list[str] = []
-
-    def new_pg() -> str:
-        schema = f"frame_test_{uuid.uuid4().hex[:12]}"
-        schemas.append(schema)
-        return f"{base}?schema={schema}"
-
-    yield new_pg
-    import psycopg
-
-    with psycopg.connect(base, autocommit=True) as conn:
-        for schema in schemas:
-            conn.execute(f'DROP SCHEMA IF EXISTS "{schema}" CASCADE')
 
 
 @pytest.fixture

@@ -9,14 +9,12 @@ is reachable, and fail instead when ``FRAME_REQUIRE_POSTGRES=1`` (set by ``.ci/r
 from __future__ import annotations
 
 import json
-import os
-import uuid
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
+from tests._db import database_copy, random_probes
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
@@ -24,7 +22,6 @@ from frame_retrieval.memory import MemoryStore
 from frame_retrieval.memory.db import (
     DbStore,
     export_folder,
-    import_folder,
     is_memory,
     location_key,
     memory_location,
@@ -35,56 +32,10 @@ from frame_retrieval.protocol import Protocol, build_protocol
 from frame_retrieval.queries.factory import get_decomposer
 from frame_retrieval.retrieval import query_memory, retrieve
 from frame_retrieval.service import create_app
-from frame_retrieval.vocab import ATTRIBUTES
-from test_memory_db import PG_SKIP_MESSAGE, _pg_base
 
 runner = CliRunner()
 #: The scenes every protocol query is answered on (two test scenes of the small world).
 N_SCENES = 2
-
-
-def random_probes(small_world_folder: Path, out: Path) -> Path:
-    """Random (untrained) probes over every attribute that fit the small world's visual embeddings, saved in
-    ``out``: the answers only have to agree between engines, not be good."""
-    folder = MemoryStore(small_world_folder)
-    d_vis = folder.load(folder.scene_ids()[0]).arrays["visual"].shape[1]
-    rng = np.random.default_rng(0)
-    k = len(ATTRIBUTES)
-    params = {
-        "W1": rng.normal(size=(k, d_vis, 8)) * 0.05,
-        "b1": rng.normal(size=(k, 8)) * 0.1,
-        "W2": rng.normal(size=(k, 8, 4)),
-        "b2": np.zeros((k, 4)),
-        "W3": rng.normal(size=(k, 4, 1)),
-        "b3": np.zeros((k, 1)),
-    }
-    ProbeSet(attributes=list(ATTRIBUTES), input_kind="vis", params=params).save(out)
-    return out
-
-
-def database_copy(engine: str, small_world_folder: Path, tmp: Path) -> Iterator[str]:
-    """The small world copied into a database memory on ``engine`` (an SQLite file under ``tmp``, or a PostgreSQL
-    schema of its own, dropped afterwards); yields its location as text. Skips (or, with FRAME_REQUIRE_POSTGRES=1,
-    fails) without a PostgreSQL server."""
-    if engine == "sqlite":
-        loc = str(tmp / "memory.db")
-        import_folder(small_world_folder, loc).close()
-        yield loc
-        return
-    base, why = _pg_base()
-    if base is None:
-        msg = PG_SKIP_MESSAGE.format(why=why)
-        if os.environ.get("FRAME_REQUIRE_POSTGRES") == "1":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    schema = f"frame_test_{uuid.uuid4().hex[:12]}"
-    loc = f"{base}?schema={schema}"
-    import_folder(small_world_folder, loc).close()
-    yield loc
-    import psycopg
-
-    with psycopg.connect(base, autocommit=True) as conn:
-        conn.execute(f'DROP SCHEMA IF EXISTS "{schema}" CASCADE')
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from tests._db import database_copy, random_probes
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
@@ -25,7 +26,6 @@ from frame_retrieval.queries.base import Decomposition
 from frame_retrieval.queries.factory import get_decomposer
 from frame_retrieval.retrieval import query_memory, retrieve
 from frame_retrieval.search import search_memory, search_scores
-from test_memory_readers import database_copy, random_probes
 
 runner = CliRunner()
 #: Queries checked against the per-scene answers: the first form of every composition, every STEP-th of them.

@@ -20,7 +20,6 @@ pytest.importorskip("httpx")
 
 from fastapi.testclient import TestClient
 from tests._fixtures import random_probe_set
-from tests.test_memory_db import new_location  # noqa: F401  (fixture: SQLite and PostgreSQL locations)
 
 from frame_retrieval.memory.db import DbStore, create_store, open_store
 from frame_retrieval.memory.model import ObjectNode, Room, Scene
@@ -61,7 +60,7 @@ def probes_dir(tmp_path: Path) -> Path:
 
 
 @pytest.fixture
-def memory(new_location: Callable[[], str], probes_dir: Path) -> str:  # noqa: F811
+def memory(new_location: Callable[[], str], probes_dir: Path) -> str:
     loc = new_location()
     store = create_store(loc, {"source": "test"})
     cached = _scene("house_000", 6, 1)
