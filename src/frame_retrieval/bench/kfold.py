@@ -20,10 +20,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from frame_retrieval._io import atomic_write_text
 from frame_retrieval.bench.harness import BenchConfig, run_bench
 from frame_retrieval.bench.metrics import METRIC_NAMES
 from frame_retrieval.bench.report import render_report
-from frame_retrieval.bench.results import atomic_write_text
 from frame_retrieval.protocol.kfold import KFoldProtocol
 
 logger = logging.getLogger(__name__)

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from frame_retrieval.bench.results import atomic_write_bytes
+from frame_retrieval._io import atomic_write_bytes
 
 logger = logging.getLogger(__name__)
 

@@ -41,10 +41,11 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import vocab
+from frame_retrieval._io import atomic_write_text
 from frame_retrieval._wording import fix
 from frame_retrieval.bench import plots
 from frame_retrieval.bench.metrics import METRIC_NAMES, pair_metrics, summarize
-from frame_retrieval.bench.results import PairRow, ResultFile, atomic_write_text, load_results
+from frame_retrieval.bench.results import PairRow, ResultFile, load_results
 from frame_retrieval.methods.registry import GROUPS, OURS_ORDER, MethodSpec, get_spec
 
 logger = logging.getLogger(__name__)

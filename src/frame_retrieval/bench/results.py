@@ -38,7 +38,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from frame_retrieval import _io
+from frame_retrieval._io import atomic_write_text
 
 logger = logging.getLogger(__name__)
 
@@ -291,16 +291,6 @@ def result_path(results_dir: str | Path, method: str, split: str, fold: int | No
     return Path(results_dir) / method / name
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (see :mod:`frame_retrieval._io`)."""
-    _io.atomic_write_text(path, text)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Binary twin of :func:`atomic_write_text`."""
-    _io.atomic_write_bytes(path, data)
-
-
 def save_result(result: ResultFile, results_dir: str | Path) -> Path:
     """Write ``result`` to :func:`result_path` atomically (metadata indented, one row per line); returns the path."""
     m = result.meta
@@ -421,8 +411,6 @@ __all__ = [
     "PairRow",
     "ResultFile",
     "ResultMeta",
-    "atomic_write_bytes",
-    "atomic_write_text",
     "config_hash",
     "load_result",
     "load_results",

@@ -106,11 +106,6 @@ def _fix_rebuild_index(root: Path) -> str:
 
 
 # ---------------------------------------------------------------------------------------------- atomic writes
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically: temp file in the same folder, fsync, ``os.replace``."""
-    atomic_write_bytes(path, data)
-
-
 # ---------------------------------------------------------------------------------------------- JSON helpers
 def _jsonable(value: Any, source: str, where: str) -> Any:
     """A canonical JSON-ready copy of free-form metadata: dict keys sorted, tuples -> lists, numpy scalars -> Python."""
@@ -691,8 +686,8 @@ def save_scene(scene: Scene, path: str | os.PathLike[str]) -> Path:
     """
     json_path, st_path = _scene_paths(path, str(scene.scene_id) if isinstance(scene, Scene) else None)
     _, text, blob, _ = _prepare(scene, f"scene {getattr(scene, 'scene_id', '?')!r} (saving to {json_path})")
-    _atomic_write_bytes(st_path, blob)
-    _atomic_write_bytes(json_path, text)
+    atomic_write_bytes(st_path, blob)
+    atomic_write_bytes(json_path, text)
     logger.debug("saved scene %s (%d objects) to %s", scene.scene_id, scene.n_objects, json_path)
     return json_path
 
@@ -896,7 +891,7 @@ class MemoryStore:
     @staticmethod
     def _write_index_doc(path: Path, meta: dict[str, Any], scenes: list[dict[str, Any]]) -> None:
         doc = {"format": MEMORY_FORMAT, "version": MEMORY_VERSION, "meta": meta, "scenes": scenes}
-        _atomic_write_bytes(path, _render_scene_json(doc))
+        atomic_write_bytes(path, _render_scene_json(doc))
 
     def _write_index(self) -> None:
         self._write_index_doc(self._index_path, self._meta, list(self._scenes.values()))
@@ -998,8 +993,8 @@ class MemoryStore:
         sid = str(scene.scene_id) if isinstance(scene, Scene) else "?"
         json_path, st_path = self._paths(sid)
         doc, text, blob, arrays = _prepare(scene, f"scene {sid!r} (saving to {json_path})")
-        _atomic_write_bytes(st_path, blob)
-        _atomic_write_bytes(json_path, text)
+        atomic_write_bytes(st_path, blob)
+        atomic_write_bytes(json_path, text)
         return {
             "scene_id": sid,
             "n_objects": scene.n_objects,

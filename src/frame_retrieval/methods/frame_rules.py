@@ -47,7 +47,7 @@ def fit_calibration(train: TrainingData, probes: Any, input_kind: str) -> PlattC
     Cached in memory and, when the run has a probe cache, in ``<probes_dir>/calibration/``; a cached file for other
     probes or an unreadable one is refitted (and replaced).
     """
-    from frame_retrieval.bench.results import atomic_write_text
+    from frame_retrieval._io import atomic_write_text
     from frame_retrieval.probes.pipeline import collect_inputs
     from frame_retrieval.vocab import ATTRIBUTE_INDEX
 

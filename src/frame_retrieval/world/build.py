@@ -60,10 +60,6 @@ class WorldError(ValueError):
     """A user-facing problem with building or reading a world (bad size, occupied folder, missing files)."""
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
 def is_world(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` holds an embedded world (a ``world.json`` with the world's name)."""
     p = Path(path) / WORLD_FILE
@@ -262,7 +258,7 @@ def build_world(
     # 5. text tower, catalogue, world.json
     tower_meta = {**world_meta, "encoder": enc.name, "text_dim": text_dim, "visual_dim": projection.dim}
     projection.save(out_p / TOWER_FILE, tower_meta)
-    _atomic_write_text(
+    atomic_write_text(
         out_p / ASSETS_FILE,
         json.dumps({**world_meta, "assets": [a.to_json() for a in assets]}, indent=1) + "\n",
     )
@@ -306,7 +302,7 @@ def build_world(
             },
         },
     }
-    _atomic_write_text(out_p / WORLD_FILE, json.dumps(info, indent=2) + "\n")
+    atomic_write_text(out_p / WORLD_FILE, json.dumps(info, indent=2) + "\n")
     logger.info("world built in %.1f s: %s", time.perf_counter() - t0, out_p)
     return out_p
 
