@@ -78,3 +78,25 @@ def test_resolve_protocol_rejects_bad_arguments(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="not a world or memory folder"):
         resolve_protocol(world=tmp_path)
     assert resolve_protocol(protocol=tmp_path / "p") == tmp_path / "p"  # used as it is
+
+
+def test_bench_config_resolves_the_fit_settings_once() -> None:
+    """`BenchConfig(quick=True)` means QUICK_EPOCHS in the library too; --epochs wins; bad values fail on
+    construction (frozen, validated), not minutes later in a fit."""
+    from dataclasses import FrozenInstanceError
+
+    from frame_retrieval.bench.harness import BenchConfig
+    from frame_retrieval.methods.settings import QUICK_EPOCHS, FitSettings
+
+    assert BenchConfig(quick=True).fit_settings() == FitSettings(epochs=QUICK_EPOCHS, quick=True, progress=True)
+    assert BenchConfig(quick=True, epochs=3).fit_settings().epochs == 3
+    assert BenchConfig().fit_settings().epochs is None  # each method's paper default
+    assert BenchConfig(quick=True, progress=False).fit_settings().record() == {
+        "quick": True, "progress": False, "epochs": QUICK_EPOCHS}
+    for bad in ({"epochs": 0}, {"splits": ("train",)}, {"splits": ()}, {"seed": -1}, {"max_scenes": 0}):
+        with pytest.raises(ValueError):
+            BenchConfig(**bad)  # type: ignore[arg-type]
+    with pytest.raises(FrozenInstanceError):
+        BenchConfig().epochs = 5  # type: ignore[misc]
+    with pytest.raises(ValueError, match="Unknown FitSettings key"):
+        FitSettings.from_mapping({"epoch": 2})

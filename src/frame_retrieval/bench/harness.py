@@ -67,7 +67,7 @@ class BenchConfig:
         splits = tuple(self.splits)
         bad = [s for s in splits if s not in SPLITS]
         if bad or not splits:
-            raise ValueError(f"The splits to evaluate (--splits) are 'val', 'test' or 'val,test'; got {self.splits!r}.")
+            raise ValueError(f"The splits to evaluate (--splits) are 'val', 'test' or 'val,test'; got {','.join(splits)!r}.")
         object.__setattr__(self, "splits", splits)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"BenchConfig.seed must be an integer >= 0; got {self.seed!r}.")
