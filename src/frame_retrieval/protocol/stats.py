@@ -34,19 +34,9 @@ def _mean(xs: list[int]) -> float | None:
     return round(float(np.mean(xs)), 4) if xs else None
 
 
-def protocol_stats(protocol: Protocol, store: Any | None = None) -> dict[str, Any]:
-    """The analogues of the paper's tables 1 and 2, each figure beside the paper's.
-
-    Args:
-        protocol: a built or loaded protocol.
-        store: optional scene memory store; when given, its content hash is compared with the protocol's
-            (``memory_matches``) so a report can flag a protocol built from other memories.
-
-    Returns:
-        ``{"label", "synthetic", "protocol", "memory_root", "seed", "hash", "rows", "table1", "table2",
-        "train_pool", "outside_2x", "memory_matches"}``; ``rows`` is a flat list of
-        ``{"table": "1"|"2", "row", "column", "ours", "paper", "ratio"}``.
-    """
+def _table1(protocol: Protocol) -> dict[str, dict[str, dict[str, float | None]]]:
+    """Table 1 per class and in total: validation and test pairs, targets and near-misses per scene, with the
+    paper's figure and the ratio."""
     evalpairs = [p for p in protocol.all_pairs if p.split in ("val", "test")]
     table1: dict[str, dict[str, dict[str, float | None]]] = {}
     for cls in (*CLASS_NAMES, "Total"):
@@ -63,6 +53,11 @@ def protocol_stats(protocol: Protocol, store: Any | None = None) -> dict[str, An
             col: {"ours": ours[col], "paper": paper.get(col), "ratio": _ratio(ours[col], paper.get(col))}
             for col in TABLE1_COLUMNS
         }
+    return table1
+
+
+def _table2(protocol: Protocol) -> dict[str, dict[str, dict[str, float | None]]]:
+    """Table 2 per split: scenes, objects and rooms per scene, with the paper's figure and the ratio."""
     scenes = protocol.meta.get("scenes", {})
     splits = protocol.splits
     ours2: dict[str, dict[str, float | None]] = {
@@ -81,6 +76,23 @@ def protocol_stats(protocol: Protocol, store: Any | None = None) -> dict[str, An
         }
         for row in PAPER_TABLE2
     }
+    return table2
+
+
+def protocol_stats(protocol: Protocol, store: Any | None = None) -> dict[str, Any]:
+    """The analogues of the paper's tables 1 and 2, each figure beside the paper's.
+
+    Args:
+        protocol: a built or loaded protocol.
+        store: optional scene memory store; when given, its content hash is compared with the protocol's
+            (``memory_matches``) so a report can flag a protocol built from other memories.
+
+    Returns:
+        ``{"label", "synthetic", "protocol", "memory_root", "seed", "hash", "rows", "table1", "table2",
+        "train_pool", "outside_2x", "memory_matches"}``; ``rows`` is a flat list of
+        ``{"table": "1"|"2", "row", "column", "ours", "paper", "ratio"}``.
+    """
+    table1, table2 = _table1(protocol), _table2(protocol)
     rows: list[dict[str, Any]] = []
     for table, data in (("1", table1), ("2", table2)):
         for row, cols in data.items():
