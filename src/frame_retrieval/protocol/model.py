@@ -281,37 +281,42 @@ class Protocol:
                 raise ProtocolError(
                     f"{d / 'queries.json'}: query forms of {name!r} must be objects with query_id, text, kind ({e})."
                 ) from None
-        qids = {q.query_id for forms in queries.values() for q in forms}
-        scene_split = {s: sp for sp, ids in meta["splits"].items() for s in ids}
-        pairs: list[Pair] = []
-        with io.StringIO(_read_text(d / "pairs.jsonl")) as fh:
-            for lineno, line in enumerate(fh, 1):
-                if not line.strip():
-                    continue
-                where = f"{d / 'pairs.jsonl'}:{lineno}"
-                try:
-                    p = Pair.from_json(json.loads(line))
-                except json.JSONDecodeError as e:
-                    raise ProtocolError(
-                        f"{where}: not valid JSON ({e.msg}). The file is corrupt; rebuild it."
-                    ) from None
-                except RecursionError:
-                    raise ProtocolError(f"{where}: nested too deep to be a pair. The file is corrupt; rebuild it.") from None
-                except (KeyError, TypeError, AttributeError) as e:
-                    raise ProtocolError(f"{where}: missing or malformed field ({e}). Rebuild the protocol.") from None
-                if p.split not in SPLITS:
-                    raise ProtocolError(f"{where}: unknown split {p.split!r} (allowed: {', '.join(SPLITS)}).")
-                if scene_split.get(p.scene_id) != p.split:
-                    raise ProtocolError(f"{where}: scene {p.scene_id!r} is not a {p.split} scene in protocol.json.")
-                if p.composition not in names:
-                    raise ProtocolError(f"{where}: composition {p.composition!r} is not in compositions.json.")
-                bad = [q for q in p.query_ids if q not in qids]
-                if bad:
-                    raise ProtocolError(f"{where}: query ids {bad} are not in queries.json.")
-                if not p.targets:
-                    raise ProtocolError(f"{where}: a kept combination must have at least one target.")
-                pairs.append(p)
+        pairs = _read_pairs(d / "pairs.jsonl", meta, names, {q.query_id for forms in queries.values() for q in forms})
         return cls(meta=meta, compositions=comps, all_pairs=pairs, queries=queries, root=d)
+
+
+def _read_pairs(path: Path, meta: dict[str, Any], names: set[str], qids: set[str]) -> list[Pair]:
+    """The pairs of ``pairs.jsonl``, each checked against the splits, compositions and query ids of the protocol."""
+    scene_split = {s: sp for sp, ids in meta["splits"].items() for s in ids}
+    pairs: list[Pair] = []
+    with io.StringIO(_read_text(path)) as fh:
+        for lineno, line in enumerate(fh, 1):
+            if not line.strip():
+                continue
+            where = f"{path}:{lineno}"
+            try:
+                p = Pair.from_json(json.loads(line))
+            except json.JSONDecodeError as e:
+                raise ProtocolError(
+                    f"{where}: not valid JSON ({e.msg}). The file is corrupt; rebuild it."
+                ) from None
+            except RecursionError:
+                raise ProtocolError(f"{where}: nested too deep to be a pair. The file is corrupt; rebuild it.") from None
+            except (KeyError, TypeError, AttributeError) as e:
+                raise ProtocolError(f"{where}: missing or malformed field ({e}). Rebuild the protocol.") from None
+            if p.split not in SPLITS:
+                raise ProtocolError(f"{where}: unknown split {p.split!r} (allowed: {', '.join(SPLITS)}).")
+            if scene_split.get(p.scene_id) != p.split:
+                raise ProtocolError(f"{where}: scene {p.scene_id!r} is not a {p.split} scene in protocol.json.")
+            if p.composition not in names:
+                raise ProtocolError(f"{where}: composition {p.composition!r} is not in compositions.json.")
+            bad = [q for q in p.query_ids if q not in qids]
+            if bad:
+                raise ProtocolError(f"{where}: query ids {bad} are not in queries.json.")
+            if not p.targets:
+                raise ProtocolError(f"{where}: a kept combination must have at least one target.")
+            pairs.append(p)
+    return pairs
 
 
 def _dumps(obj: Any) -> str:
