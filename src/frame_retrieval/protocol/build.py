@@ -294,34 +294,18 @@ def scene_infos(scenes: Iterable[Scene | SceneInfo], seed: object) -> dict[str, 
     return infos
 
 
-def build_protocol_from_scenes(
-    scenes: Iterable[Scene | SceneInfo],
-    seed: int = 0,
-    *,
-    compositions: Sequence[Composition] = COMPOSITIONS,
-    sizes: tuple[int, int, int] | None = None,
-    memory_root: str | Path | None = None,
-    memory_hash: str | None = None,
-    memory_meta: dict[str, Any] | None = None,
-    max_attempts: int = DEFAULT_MAX_ATTEMPTS,
-) -> Protocol:
-    """Build the protocol from labelled scenes (store-agnostic). Nothing is written; call ``.save(out)``.
+def _protocol_counts(
+    infos: dict[str, SceneInfo],
+    splits: dict[str, list[str]],
+    pools: dict[str, np.ndarray],
+    compositions: Sequence[Composition],
+    pairs: list[Pair],
+    forms: dict[str, Any],
+) -> dict[str, Any]:
+    """The ``counts`` of ``protocol.json``: scenes, objects, the asset-disjoint pool, compositions, pairs, forms.
 
-    Args:
-        scenes: the scene memories (or their :class:`SceneInfo`); labels ``Scene.label_matrix()`` ``[n, 47]``.
-        seed: the split seed.
-        compositions: the compositions (default: the paper's 60).
-        sizes: (n_train, n_val, n_test) instead of the proportional default.
-        memory_root, memory_hash, memory_meta: provenance recorded in ``protocol.json``.
-        max_attempts: seeded shuffles tried for the unseen-attribute constraint.
+    Warns when an unseen composition's attribute has no positive in the training pool.
     """
-    infos = scene_infos(scenes, seed)
-    splits, attempt = split_scenes(infos, seed, compositions, sizes, max_attempts)
-    pools = train_pool_masks(infos, splits)
-    forms = generate_all_query_forms(tuple(compositions))
-    qids = {name: [f.query_id for f in fs] for name, fs in forms.items()}
-    pairs = build_pairs(infos, splits, pools, compositions, qids)
-
     train_objects = sum(infos[s].n_objects for s in splits["train"])
     pool_objects = int(sum(int(m.sum()) for m in pools.values()))
     removed_assets = {
@@ -352,6 +336,38 @@ def build_protocol_from_scenes(
         "query_scene_pairs": {sp: sum(p.n_pairs for p in pairs if p.split == sp) for sp in ("val", "test")},
         "query_forms": sum(len(f) for f in forms.values()),
     }
+    return counts
+
+
+def build_protocol_from_scenes(
+    scenes: Iterable[Scene | SceneInfo],
+    seed: int = 0,
+    *,
+    compositions: Sequence[Composition] = COMPOSITIONS,
+    sizes: tuple[int, int, int] | None = None,
+    memory_root: str | Path | None = None,
+    memory_hash: str | None = None,
+    memory_meta: dict[str, Any] | None = None,
+    max_attempts: int = DEFAULT_MAX_ATTEMPTS,
+) -> Protocol:
+    """Build the protocol from labelled scenes (store-agnostic). Nothing is written; call ``.save(out)``.
+
+    Args:
+        scenes: the scene memories (or their :class:`SceneInfo`); labels ``Scene.label_matrix()`` ``[n, 47]``.
+        seed: the split seed.
+        compositions: the compositions (default: the paper's 60).
+        sizes: (n_train, n_val, n_test) instead of the proportional default.
+        memory_root, memory_hash, memory_meta: provenance recorded in ``protocol.json``.
+        max_attempts: seeded shuffles tried for the unseen-attribute constraint.
+    """
+    infos = scene_infos(scenes, seed)
+    splits, attempt = split_scenes(infos, seed, compositions, sizes, max_attempts)
+    pools = train_pool_masks(infos, splits)
+    forms = generate_all_query_forms(tuple(compositions))
+    qids = {name: [f.query_id for f in fs] for name, fs in forms.items()}
+    pairs = build_pairs(infos, splits, pools, compositions, qids)
+
+    counts = _protocol_counts(infos, splits, pools, compositions, pairs, forms)
     memory_meta = dict(memory_meta or {})
     synthetic = bool(memory_meta.get("synthetic", False)) or any(i.synthetic for i in infos.values())
     memory = {
@@ -379,7 +395,7 @@ def build_protocol_from_scenes(
         counts["query_scene_pairs"]["val"],
         counts["query_scene_pairs"]["test"],
         counts["train_pool_removed_objects"],
-        train_objects,
+        counts["objects"]["train"],
     )
     return Protocol(meta=meta, compositions=comps_json, all_pairs=pairs, queries=forms)
 
