@@ -294,23 +294,42 @@ def scene_infos(scenes: Iterable[Scene | SceneInfo], seed: object) -> dict[str, 
     return infos
 
 
-def _protocol_counts(
+def protocol_counts(
     infos: dict[str, SceneInfo],
     splits: dict[str, list[str]],
     pools: dict[str, np.ndarray],
-    compositions: Sequence[Composition],
     pairs: list[Pair],
     forms: dict[str, Any],
+    missing_from_pool: list[str],
+    compositions: dict[str, int],
 ) -> dict[str, Any]:
-    """The ``counts`` of ``protocol.json``: scenes, objects, the asset-disjoint pool, compositions, pairs, forms.
-
-    Warns when an unseen composition's attribute has no positive in the training pool.
-    """
+    """The ``counts`` of ``protocol.json`` (fixed-split and k-fold protocols alike): scenes, objects, the
+    asset-disjoint pool, the unseen attributes missing from it, ``compositions`` as given, pairs, query forms."""
     train_objects = sum(infos[s].n_objects for s in splits["train"])
     pool_objects = int(sum(int(m.sum()) for m in pools.values()))
     removed_assets = {
         a for s in splits["train"] for a, keep in zip(infos[s].asset_ids, pools[s], strict=True) if not keep
     }
+    return {
+        "scenes": {sp: len(splits[sp]) for sp in SPLITS},
+        "objects": {sp: sum(infos[s].n_objects for s in splits[sp]) for sp in SPLITS},
+        "train_pool_objects": pool_objects,
+        "train_pool_removed_objects": train_objects - pool_objects,
+        "train_pool_removed_share": round((train_objects - pool_objects) / train_objects, 6) if train_objects else 0.0,
+        "train_pool_removed_assets": len(removed_assets),
+        "unseen_attributes_missing_from_pool": missing_from_pool,
+        "compositions": compositions,
+        "combinations": {sp: sum(p.split == sp for p in pairs) for sp in SPLITS},
+        "query_scene_pairs": {sp: sum(p.n_pairs for p in pairs if p.split == sp) for sp in ("val", "test")},
+        "query_forms": sum(len(f) for f in forms.values()),
+    }
+
+
+def _unseen_missing_from_pool(
+    infos: dict[str, SceneInfo], splits: dict[str, list[str]], pools: dict[str, np.ndarray],
+    compositions: Sequence[Composition],
+) -> list[str]:
+    """The unseen compositions' attributes with no positive in the training pool (warned about)."""
     unseen_attrs = sorted({a for c in compositions if c.unseen for a in c.attributes}, key=ATTRIBUTE_INDEX.__getitem__)
     in_pool = np.zeros(len(ATTRIBUTE_INDEX), dtype=bool)
     for sid in splits["train"]:
@@ -320,23 +339,7 @@ def _protocol_counts(
         logger.warning(
             "unseen-composition attributes with no positive in the asset-disjoint training pool: %s", missing_pool
         )
-    counts: dict[str, Any] = {
-        "scenes": {sp: len(splits[sp]) for sp in SPLITS},
-        "objects": {sp: sum(infos[s].n_objects for s in splits[sp]) for sp in SPLITS},
-        "train_pool_objects": pool_objects,
-        "train_pool_removed_objects": train_objects - pool_objects,
-        "train_pool_removed_share": round((train_objects - pool_objects) / train_objects, 6) if train_objects else 0.0,
-        "train_pool_removed_assets": len(removed_assets),
-        "unseen_attributes_missing_from_pool": missing_pool,
-        "compositions": {
-            "seen": sum(not c.unseen for c in compositions),
-            "unseen": sum(c.unseen for c in compositions),
-        },
-        "combinations": {sp: sum(p.split == sp for p in pairs) for sp in SPLITS},
-        "query_scene_pairs": {sp: sum(p.n_pairs for p in pairs if p.split == sp) for sp in ("val", "test")},
-        "query_forms": sum(len(f) for f in forms.values()),
-    }
-    return counts
+    return missing_pool
 
 
 def build_protocol_from_scenes(
@@ -367,7 +370,11 @@ def build_protocol_from_scenes(
     qids = {name: [f.query_id for f in fs] for name, fs in forms.items()}
     pairs = build_pairs(infos, splits, pools, compositions, qids)
 
-    counts = _protocol_counts(infos, splits, pools, compositions, pairs, forms)
+    missing = _unseen_missing_from_pool(infos, splits, pools, compositions)
+    counts = protocol_counts(infos, splits, pools, pairs, forms, missing, {
+        "seen": sum(not c.unseen for c in compositions),
+        "unseen": sum(c.unseen for c in compositions),
+    })
     memory_meta = dict(memory_meta or {})
     synthetic = bool(memory_meta.get("synthetic", False)) or any(i.synthetic for i in infos.values())
     memory = {

@@ -49,6 +49,7 @@ from frame_retrieval.protocol.build import (
     _json_scalar_items,
     _protocol_hash,
     build_pairs,
+    protocol_counts,
     protocol_meta,
     scene_infos,
     train_pool_masks,
@@ -286,24 +287,8 @@ def _fold_protocol(
         }
         for c in kept
     ]
-    train_objects = sum(infos[s].n_objects for s in splits["train"])
-    pool_objects = int(sum(int(m.sum()) for m in pools.values()))
-    removed_assets = {
-        a for s in splits["train"] for a, keep in zip(infos[s].asset_ids, pools[s], strict=True) if not keep
-    }
-    counts: dict[str, Any] = {
-        "scenes": {sp: len(splits[sp]) for sp in SPLITS},
-        "objects": {sp: sum(infos[s].n_objects for s in splits[sp]) for sp in SPLITS},
-        "train_pool_objects": pool_objects,
-        "train_pool_removed_objects": train_objects - pool_objects,
-        "train_pool_removed_share": round((train_objects - pool_objects) / train_objects, 6) if train_objects else 0.0,
-        "train_pool_removed_assets": len(removed_assets),
-        "unseen_attributes_missing_from_pool": [],
-        "compositions": {"seen": len(kept), "unseen": 0, "evaluated": len(evaluated)},
-        "combinations": {sp: sum(p.split == sp for p in pairs) for sp in SPLITS},
-        "query_scene_pairs": {sp: sum(p.n_pairs for p in pairs if p.split == sp) for sp in ("val", "test")},
-        "query_forms": sum(len(f) for f in forms.values()),
-    }
+    counts = protocol_counts(infos, splits, pools, pairs, forms, [],
+                             {"seen": len(kept), "unseen": 0, "evaluated": len(evaluated)})
     kinfo = {
         "fold": fold,
         "folds": folds,
@@ -319,8 +304,8 @@ def _fold_protocol(
         "dir": f"fold{fold}",
         "splits": splits,
         "hash": meta["hash"],
-        "train_pool_objects": pool_objects,
-        "train_pool_removed_objects": train_objects - pool_objects,
+        "train_pool_objects": counts["train_pool_objects"],
+        "train_pool_removed_objects": counts["train_pool_removed_objects"],
         "dropped_attributes": dropped_attrs,
         "dropped_compositions": dropped_comps,
         "evaluated_compositions": {t: [c for c in evaluated if composition_table(_by_name(kept, c)) == t]
