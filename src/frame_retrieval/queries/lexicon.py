@@ -376,8 +376,14 @@ def _apply_scopes(items: list[_Item]) -> None:
         it.scope = scope
         if it.kind != "filler":
             prev_content = it
+    _drop_waypoints(items, waypoints)
+
+
+def _drop_waypoints(items: list[_Item], waypoints: list[tuple[int, int]]) -> None:
+    """Drop the attributes of each motion goal ``(goal word, "and")`` that is a waypoint: the goal is one only when
+    the search after "and" names an object of its own ("walk to the bed and find the lamp"; "... and open it" does
+    not)."""
     for a, b in waypoints:
-        # the goal is a waypoint only when the search names an object of its own ("... and open it" does not)
         j = b + 1
         while j < len(items) and not (items[j].kind == "boundary" and items[j].text in _SENTENCE_ENDS):
             x = items[j]
