@@ -207,6 +207,30 @@ def _bbox_size(asset: Asset, rotate: bool) -> tuple[float, float, float]:
     return (d, w, h) if rotate else (w, d, h)
 
 
+def _wall_spot(
+    rng: np.random.Generator, asset: Asset, category: str, placement: str, rect: tuple[float, float, float, float]
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(center, size) of an object hung on (``"wall"``) or standing against (``"against"``) a random wall."""
+    x0, y0, wx, wy = rect
+    side = int(rng.integers(4))  # 0: y=y0, 1: y=y0+wy, 2: x=x0, 3: x=x0+wx
+    rotate = side >= 2
+    size = _bbox_size(asset, rotate)
+    if placement == "wall":
+        zc = min(_WALL_HEIGHT.get(category, 1.5), ROOM_HEIGHT - size[2] / 2 - 0.05)
+        if category == "curtain":
+            zc = ROOM_HEIGHT - 0.1 - size[2] / 2
+        zc = max(zc, size[2] / 2)
+    else:
+        zc = size[2] / 2
+    if side < 2:
+        cx = x0 + float(rng.uniform(size[0] / 2, max(size[0] / 2, wx - size[0] / 2)))
+        cy = y0 + size[1] / 2 if side == 0 else y0 + wy - size[1] / 2
+    else:
+        cy = y0 + float(rng.uniform(size[1] / 2, max(size[1] / 2, wy - size[1] / 2)))
+        cx = x0 + size[0] / 2 if side == 2 else x0 + wx - size[0] / 2
+    return (cx, cy, zc), size
+
+
 def _place_room(
     rng: np.random.Generator,
     house: House,
@@ -267,23 +291,8 @@ def _place_room(
                 add(Placed(new_id(), asset, room_id, (cx, cy, ROOM_HEIGHT - size[2] / 2), size, "ceiling"))
                 continue
             if placement in ("wall", "against"):
-                side = int(rng.integers(4))  # 0: y=y0, 1: y=y0+wy, 2: x=x0, 3: x=x0+wx
-                rotate = side >= 2
-                size = _bbox_size(asset, rotate)
-                if placement == "wall":
-                    zc = min(_WALL_HEIGHT.get(category, 1.5), ROOM_HEIGHT - size[2] / 2 - 0.05)
-                    if category == "curtain":
-                        zc = ROOM_HEIGHT - 0.1 - size[2] / 2
-                    zc = max(zc, size[2] / 2)
-                else:
-                    zc = size[2] / 2
-                if side < 2:
-                    cx = x0 + float(rng.uniform(size[0] / 2, max(size[0] / 2, wx - size[0] / 2)))
-                    cy = y0 + size[1] / 2 if side == 0 else y0 + wy - size[1] / 2
-                else:
-                    cy = y0 + float(rng.uniform(size[1] / 2, max(size[1] / 2, wy - size[1] / 2)))
-                    cx = x0 + size[0] / 2 if side == 2 else x0 + wx - size[0] / 2
-                p = add(Placed(new_id(), asset, room_id, (cx, cy, zc), size, placement))
+                center, size = _wall_spot(rng, asset, category, placement, rect)
+                p = add(Placed(new_id(), asset, room_id, center, size, placement))
                 if category == "table":
                     last_table = p
                 continue
