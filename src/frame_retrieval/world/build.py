@@ -20,7 +20,7 @@ import os
 import shutil
 import time
 from collections.abc import Iterator
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -132,6 +132,155 @@ def _round3(v: tuple[float, float, float]) -> tuple[float, float, float]:
     return (round(float(v[0]), 4), round(float(v[1]), 4), round(float(v[2]), 4))
 
 
+def _asset_features(
+    seed: int,
+    assets: list[Any],
+    used: list[str],
+    index_of: dict[str, int],
+    enc: Any,
+    cache: Any,
+    cfg: PerceptionConfig,
+    progress: bool,
+) -> tuple[dict[str, tuple[str, str]], np.ndarray, np.ndarray, int]:
+    """(captions per used asset, their embeddings ``[n_used, d]`` in ``used`` order, the visual base of each used
+    asset ``[n_used, d]`` (normalised concept sum + appearance noise), the text dimension ``d``)."""
+    from frame_retrieval.encoders import cached_encode
+
+    # 2. captions and concepts per used asset (each from its own random stream)
+    caps: dict[str, tuple[str, str]] = {}
+    conc: dict[str, list[tuple[str, float]]] = {}
+    for aid in used:
+        a = assets[index_of[aid]]
+        caps[aid] = captioner.caption_asset(a, np.random.default_rng([seed, 4, index_of[aid]]))
+        conc[aid] = concepts(a, np.random.default_rng([seed, 3, index_of[aid]]), cfg)
+    phrases = sorted({t for cs in conc.values() for t, _ in cs})
+    cap_texts = [caps[a][0] for a in used]
+    phrase_vecs = cached_encode(enc, phrases, cache, progress=progress)
+    cap_vecs = cached_encode(enc, cap_texts, cache, progress=progress)
+    pidx = {t: i for i, t in enumerate(phrases)}
+    text_dim = int(phrase_vecs.shape[1])
+
+    # 3. per-asset visual base: normalised concept sum + appearance noise
+    base = np.zeros((len(used), text_dim), dtype=np.float64)
+    for j, aid in enumerate(used):
+        s = np.zeros(text_dim, dtype=np.float64)
+        for t, w in conc[aid]:
+            s += w * phrase_vecs[pidx[t]]
+        s /= max(float(np.linalg.norm(s)), 1e-12)
+        g = np.random.default_rng([seed, 6, index_of[aid]]).standard_normal(text_dim) / np.sqrt(text_dim)
+        base[j] = s + cfg.appearance_noise * g
+    return caps, cap_vecs, base, text_dim
+
+
+def _world_info(seed: int, size: str, encoder: str, text_dim: int, visual_dim: int, houses: list[House],
+                n_assets: int, n_used: int, cfg: PerceptionConfig) -> dict[str, Any]:
+    """The ``world.json`` document: identity, files, counts and every calibration constant of the generator."""
+    from frame_retrieval.memory.db import DB_NAME
+
+    info = {
+        "name": WORLD_NAME,
+        "seed": seed,
+        "size": size,
+        "version": GENERATOR_VERSION,
+        "synthetic": True,
+        "description": "Embedded synthetic stand-in for HSSD with simulated perception; numbers from it are synthetic.",
+        "memory_root": ".",
+        "files": {"assets": ASSETS_FILE, "text_tower": TOWER_FILE, "memory": DB_NAME},
+        "encoder": encoder,
+        "text_dim": text_dim,
+        "visual_dim": visual_dim,
+        "counts": {
+            "houses": len(houses),
+            "objects": sum(len(h.objects) for h in houses),
+            "rooms": sum(len(h.rooms) for h in houses),
+            "edges": sum(len(h.edges) for h in houses),
+            "assets": n_assets,
+            "assets_used": n_used,
+            "categories": len(CATEGORIES),
+        },
+        "calibration": {
+            "perception": asdict(cfg),
+            "captioner": {
+                "p_type_synonym": captioner.P_TYPE_SYNONYM,
+                "p_type_confusion": captioner.P_TYPE_CONFUSION,
+                "p_material_omit": captioner.P_MATERIAL_OMIT,
+                "p_material_confuse": captioner.P_MATERIAL_CONFUSE,
+                "p_size_word": captioner.P_SIZE_WORD,
+            },
+            "inventory": {
+                "catalogue_scale": CATALOGUE_SCALE[size],
+                "popularity_exponent": POPULARITY_EXPONENT,
+                "opaque_shader_rate": OPAQUE_SHADER_RATE,
+                "rate_scale": RATE_SCALE,
+                "oov_rate_scale": OOV_RATE_SCALE,
+                "room_plan": [list(r) for r in ROOM_PLAN],
+            },
+        },
+    }
+    return info
+
+
+@dataclass(frozen=True)
+class _WorldFeatures:
+    """What every scene of a world build reads per used asset: captions, caption embeddings ``[n_used, d]``, the
+    visual base ``[n_used, d]`` and its row, labels; and the visual projection."""
+
+    caps: dict[str, tuple[str, str]]
+    cap_vecs: np.ndarray
+    base: np.ndarray
+    row_of: dict[str, int]
+    labels: dict[str, dict[str, bool]]
+    projection: Any
+
+
+def _house_scenes(houses: list[House], seed: int, f: _WorldFeatures, cfg: PerceptionConfig,
+                  world_meta: dict[str, Any], encoder: str, progress: bool) -> Iterator[Any]:
+    """The scene of each house: objects with labels and captions, ``visual`` (the asset's base + view noise,
+    projected) and ``text`` arrays, edges, rooms."""
+    from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
+
+    for i, h in enumerate(_bar(houses, progress, desc="world build: scenes", unit="scene")):
+        rows = np.array([f.row_of[p.asset.asset_id] for p in h.objects], dtype=np.int64)
+        text_dim = f.base.shape[1]
+        view = np.random.default_rng([seed, 5, i]).standard_normal((len(rows), text_dim)) / np.sqrt(text_dim)
+        z = f.base[rows] + cfg.view_noise * view
+        visual = f.projection.project(z.astype(np.float32))
+        text = f.cap_vecs[rows]
+        objs = [
+            ObjectNode(
+                object_id=p.object_id,
+                asset_id=p.asset.asset_id,
+                category=p.asset.category,
+                labels=dict(f.labels[p.asset.asset_id]),
+                center=_round3(p.center),
+                size=_round3(p.size),
+                room=p.room_id,
+                caption=f.caps[p.asset.asset_id][0],
+                short_caption=f.caps[p.asset.asset_id][1],
+                extra={"placement": p.placement, "super_category": p.asset.super_category},
+            )
+            for p in h.objects
+        ]
+        scene = Scene(
+            scene_id=h.house_id,
+            objects=objs,
+            arrays={"visual": visual, "text": np.ascontiguousarray(text, dtype=np.float32)},
+            edges=[Edge(a, r, b) for a, r, b in h.edges],
+            rooms=[Room(rid, rtype) for rid, rtype, _ in h.rooms],
+            meta={**world_meta, "house_style": h.style, "text_encoder": encoder},
+        )
+        yield scene
+
+
+def _check_size_and_seed(size: str, seed: object) -> int:
+    """The seed as an int, or a :class:`WorldError` for an unknown size or a seed that is not an integer >= 0."""
+    if size not in N_HOUSES:
+        raise WorldError(f"Unknown world size {size!r}; allowed: {', '.join(repr(s) for s in N_HOUSES)}.")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or int(seed) < 0:
+        raise WorldError(f"The world seed must be an integer >= 0; got {seed!r}.")
+    return int(seed)
+
+
 def build_world(
     size: WorldSize,
     seed: int,
@@ -161,20 +310,14 @@ def build_world(
     Raises:
         WorldError: bad size/seed or an occupied output folder.
     """
-    if size not in N_HOUSES:
-        raise WorldError(f"Unknown world size {size!r}; allowed: {', '.join(repr(s) for s in N_HOUSES)}.")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or int(seed) < 0:
-        raise WorldError(f"The world seed must be an integer >= 0; got {seed!r}.")
-    seed = int(seed)
+    seed = _check_size_and_seed(size, seed)
     cfg = perception or PerceptionConfig()
     out_p = Path(out)
     _prepare_out(out_p, force)
     t0 = time.perf_counter()
 
-    from frame_retrieval.encoders import EmbeddingCache, cached_encode, load_text_encoder
+    from frame_retrieval.encoders import EmbeddingCache, load_text_encoder
     from frame_retrieval.memory.db import DB_NAME, write_scenes
-    from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
-
     enc = encoder if encoder is not None else load_text_encoder(None)
     cache = EmbeddingCache(Path(cache_dir) if cache_dir is not None else out_p / CACHE_DIR)
 
@@ -189,29 +332,8 @@ def build_world(
     used = sorted({p.asset.asset_id for h in houses for p in h.objects}, key=lambda a: index_of[a])
     logger.info("world: %d houses, %d objects, %d of %d assets used", len(houses), sum(len(h.objects) for h in houses), len(used), len(assets))
 
-    # 2. captions and concepts per used asset (each from its own random stream)
-    caps: dict[str, tuple[str, str]] = {}
-    conc: dict[str, list[tuple[str, float]]] = {}
-    for aid in used:
-        a = assets[index_of[aid]]
-        caps[aid] = captioner.caption_asset(a, np.random.default_rng([seed, 4, index_of[aid]]))
-        conc[aid] = concepts(a, np.random.default_rng([seed, 3, index_of[aid]]), cfg)
-    phrases = sorted({t for cs in conc.values() for t, _ in cs})
-    cap_texts = [caps[a][0] for a in used]
-    phrase_vecs = cached_encode(enc, phrases, cache, progress=progress)
-    cap_vecs = cached_encode(enc, cap_texts, cache, progress=progress)
-    pidx = {t: i for i, t in enumerate(phrases)}
-    text_dim = int(phrase_vecs.shape[1])
-
-    # 3. per-asset visual base: normalised concept sum + appearance noise
-    base = np.zeros((len(used), text_dim), dtype=np.float64)
-    for j, aid in enumerate(used):
-        s = np.zeros(text_dim, dtype=np.float64)
-        for t, w in conc[aid]:
-            s += w * phrase_vecs[pidx[t]]
-        s /= max(float(np.linalg.norm(s)), 1e-12)
-        g = np.random.default_rng([seed, 6, index_of[aid]]).standard_normal(text_dim) / np.sqrt(text_dim)
-        base[j] = s + cfg.appearance_noise * g
+    # 2.-3. captions, caption embeddings and each used asset's visual base
+    caps, cap_vecs, base, text_dim = _asset_features(seed, assets, used, index_of, enc, cache, cfg, progress)
     row_of = {aid: j for j, aid in enumerate(used)}
     projection = VisualProjection.seeded(seed, text_dim, cfg)
     labels = {aid: asset_labels(assets[index_of[aid]]) for aid in used}
@@ -219,41 +341,11 @@ def build_world(
     # 4. scenes
     world_meta = {"world": WORLD_NAME, "seed": seed, "size": size, "version": GENERATOR_VERSION, "synthetic": True}
 
-    def scenes() -> Iterator[Scene]:
-        for i, h in enumerate(_bar(houses, progress, desc="world build: scenes", unit="scene")):
-            rows = np.array([row_of[p.asset.asset_id] for p in h.objects], dtype=np.int64)
-            view = np.random.default_rng([seed, 5, i]).standard_normal((len(rows), text_dim)) / np.sqrt(text_dim)
-            z = base[rows] + cfg.view_noise * view
-            visual = projection.project(z.astype(np.float32))
-            text = cap_vecs[rows]
-            objs = [
-                ObjectNode(
-                    object_id=p.object_id,
-                    asset_id=p.asset.asset_id,
-                    category=p.asset.category,
-                    labels=dict(labels[p.asset.asset_id]),
-                    center=_round3(p.center),
-                    size=_round3(p.size),
-                    room=p.room_id,
-                    caption=caps[p.asset.asset_id][0],
-                    short_caption=caps[p.asset.asset_id][1],
-                    extra={"placement": p.placement, "super_category": p.asset.super_category},
-                )
-                for p in h.objects
-            ]
-            scene = Scene(
-                scene_id=h.house_id,
-                objects=objs,
-                arrays={"visual": visual, "text": np.ascontiguousarray(text, dtype=np.float32)},
-                edges=[Edge(a, r, b) for a, r, b in h.edges],
-                rooms=[Room(rid, rtype) for rid, rtype, _ in h.rooms],
-                meta={**world_meta, "house_style": h.style, "text_encoder": enc.name},
-            )
-            yield scene
-
     memory_meta = {**world_meta, "source": WORLD_NAME, "encoder": enc.name, "text_encoder": enc.name}
-    write_scenes(out_p / DB_NAME, memory_meta, scenes(), force=True)
-    n_objects = sum(len(h.objects) for h in houses)
+    features = _WorldFeatures(caps, cap_vecs, base, row_of, labels, projection)
+    write_scenes(out_p / DB_NAME, memory_meta,
+                 _house_scenes(houses, seed, features, cfg, world_meta, enc.name, progress),
+                 force=True)
 
     # 5. text tower, catalogue, world.json
     tower_meta = {**world_meta, "encoder": enc.name, "text_dim": text_dim, "visual_dim": projection.dim}
@@ -262,46 +354,7 @@ def build_world(
         out_p / ASSETS_FILE,
         json.dumps({**world_meta, "assets": [a.to_json() for a in assets]}, indent=1) + "\n",
     )
-    info = {
-        "name": WORLD_NAME,
-        "seed": seed,
-        "size": size,
-        "version": GENERATOR_VERSION,
-        "synthetic": True,
-        "description": "Embedded synthetic stand-in for HSSD with simulated perception; numbers from it are synthetic.",
-        "memory_root": ".",
-        "files": {"assets": ASSETS_FILE, "text_tower": TOWER_FILE, "memory": DB_NAME},
-        "encoder": enc.name,
-        "text_dim": text_dim,
-        "visual_dim": projection.dim,
-        "counts": {
-            "houses": len(houses),
-            "objects": n_objects,
-            "rooms": sum(len(h.rooms) for h in houses),
-            "edges": sum(len(h.edges) for h in houses),
-            "assets": len(assets),
-            "assets_used": len(used),
-            "categories": len(CATEGORIES),
-        },
-        "calibration": {
-            "perception": asdict(cfg),
-            "captioner": {
-                "p_type_synonym": captioner.P_TYPE_SYNONYM,
-                "p_type_confusion": captioner.P_TYPE_CONFUSION,
-                "p_material_omit": captioner.P_MATERIAL_OMIT,
-                "p_material_confuse": captioner.P_MATERIAL_CONFUSE,
-                "p_size_word": captioner.P_SIZE_WORD,
-            },
-            "inventory": {
-                "catalogue_scale": CATALOGUE_SCALE[size],
-                "popularity_exponent": POPULARITY_EXPONENT,
-                "opaque_shader_rate": OPAQUE_SHADER_RATE,
-                "rate_scale": RATE_SCALE,
-                "oov_rate_scale": OOV_RATE_SCALE,
-                "room_plan": [list(r) for r in ROOM_PLAN],
-            },
-        },
-    }
+    info = _world_info(seed, size, enc.name, text_dim, projection.dim, houses, len(assets), len(used), cfg)
     atomic_write_text(out_p / WORLD_FILE, json.dumps(info, indent=2) + "\n")
     logger.info("world built in %.1f s: %s", time.perf_counter() - t0, out_p)
     return out_p
