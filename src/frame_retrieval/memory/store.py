@@ -327,8 +327,14 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
         )
     if not isinstance(doc["arrays_sha256"], str):
         raise _fail(source, "arrays_sha256", "must be a hex string", "re-save the scene")
+    room_ids = _validate_rooms(doc, source)
+    object_ids = _validate_objects(doc, source, room_ids)
+    _validate_edges(doc, source, object_ids)
+    _validate_manifest(doc, source)
 
-    # rooms
+
+def _validate_rooms(doc: Any, source: str) -> set[str]:
+    """Check ``doc["rooms"]``; return the declared room ids."""
     if not isinstance(doc["rooms"], list):
         raise _fail(source, "rooms", f"must be a list, got {type(doc['rooms']).__name__}", "use [] for no rooms")
     room_ids: set[str] = set()
@@ -342,8 +348,11 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                 source, f"{where}.room_id", f"duplicate room id {rid!r}", "room ids must be unique within a scene"
             )
         room_ids.add(rid)
+    return room_ids
 
-    # objects
+
+def _validate_objects(doc: Any, source: str, room_ids: set[str]) -> set[str]:
+    """Check ``doc["objects"]`` (fields, unique ids, labels, boxes, rooms); return the object ids."""
     if not isinstance(doc["objects"], list):
         raise _fail(source, "objects", f"must be a list, got {type(doc['objects']).__name__}", "use [] for no objects")
     object_ids: set[str] = set()
@@ -371,32 +380,7 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                 f"must be a JSON object, got {type(o['extra']).__name__}",
                 "use {} for no extra metadata",
             )
-        labels = o["labels"]
-        if not isinstance(labels, dict):
-            raise _fail(
-                source,
-                f"{where}.labels",
-                f"must be a JSON object attribute -> true/false, got {type(labels).__name__}",
-                "use {} when no label is known",
-            )
-        for a, v in labels.items():
-            if a not in ATTRIBUTE_INDEX:
-                try:
-                    check_attribute(a)
-                except ValueError as e:
-                    raise _fail(
-                        source,
-                        f"{where}.labels",
-                        str(e).rstrip("."),
-                        "use vocabulary attribute names (frame_retrieval.vocab.ATTRIBUTES) as label keys",
-                    ) from None
-            if not isinstance(v, bool):
-                raise _fail(
-                    source,
-                    f"{where}.labels[{a!r}]",
-                    f"must be true or false, got {v!r}",
-                    "write known labels as true/false and leave unknown attributes out",
-                )
+        _validate_labels(o["labels"], source, where)
         _check_vec3(o["center"], source, f"{where}.center")
         _check_vec3(o["size"], source, f"{where}.size", nonneg=True)
         room = o["room"]
@@ -410,8 +394,40 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                     f"refers to room {room!r}, which the scene does not declare (declared: {have or 'none'})",
                     "add the room to 'rooms' or set the object's room to null",
                 )
+    return object_ids
 
-    # edges
+
+def _validate_labels(labels: Any, source: str, where: str) -> None:
+    """Check an object's labels: vocabulary attribute -> true/false."""
+    if not isinstance(labels, dict):
+        raise _fail(
+            source,
+            f"{where}.labels",
+            f"must be a JSON object attribute -> true/false, got {type(labels).__name__}",
+            "use {} when no label is known",
+        )
+    for a, v in labels.items():
+        if a not in ATTRIBUTE_INDEX:
+            try:
+                check_attribute(a)
+            except ValueError as e:
+                raise _fail(
+                    source,
+                    f"{where}.labels",
+                    str(e).rstrip("."),
+                    "use vocabulary attribute names (frame_retrieval.vocab.ATTRIBUTES) as label keys",
+                ) from None
+        if not isinstance(v, bool):
+            raise _fail(
+                source,
+                f"{where}.labels[{a!r}]",
+                f"must be true or false, got {v!r}",
+                "write known labels as true/false and leave unknown attributes out",
+            )
+
+
+def _validate_edges(doc: Any, source: str, object_ids: set[str]) -> None:
+    """Check ``doc["edges"]``: relation and two objects of the scene."""
     if not isinstance(doc["edges"], list):
         raise _fail(source, "edges", f"must be a list, got {type(doc['edges']).__name__}", "use [] for no edges")
     for i, edge in enumerate(doc["edges"]):
@@ -428,7 +444,9 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                     "edges may only connect objects of the same scene; drop the edge or add the object",
                 )
 
-    # manifest
+
+def _validate_manifest(doc: Any, source: str) -> None:
+    """Check ``doc["arrays"]``: safe names, 2-D float32 shapes with one row per object."""
     manifest = doc["arrays"]
     if not isinstance(manifest, dict):
         raise _fail(
