@@ -1385,40 +1385,14 @@ class DbStore:
         with self._write() as cur:
             version = self._bump(cur)
             scene = self._load_for_update(cur, scene_id)
-            for name in drop_arrays:
-                if name in scene.arrays:
-                    del scene.arrays[name]
-                    self._q(cur, "DELETE FROM arrays WHERE scene_id = ? AND name = ?", (scene_id, name))
-                    self._q(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ?", (scene_id, name))
-                    info = dict(scene.meta.get(CACHE_META_KEY) or {})
-                    if name in info:
-                        del info[name]
-                        scene.meta = {k: v for k, v in scene.meta.items() if k != CACHE_META_KEY}
-                        if info:
-                            scene.meta[CACHE_META_KEY] = info
+            self._drop_arrays(cur, scene, drop_arrays)
             before = set(scene.arrays)
             if drop:
                 scene.remove_objects(drop)
             idx = [scene.index_of(n.object_id) for n in update]
             if len(set(idx)) != len(idx):
                 raise ValueError(f"Scene {scene_id!r}: an object to update appears twice; give each object once.")
-            for name, block in rows.items():
-                block = np.asarray(block, dtype=np.float32)
-                if block.ndim != 2 or block.shape[0] != n_upd + len(add):
-                    raise ValueError(
-                        f"Scene {scene_id!r}: rows for array {name!r} have shape {list(block.shape)}; expected "
-                        f"[{n_upd + len(add)}, d] (the updated objects' rows, then the added objects')."
-                    )
-                rows[name] = block
-                if n_upd:
-                    if name not in scene.arrays:
-                        raise ValueError(f"Scene {scene_id!r} has no array {name!r} to update rows of.")
-                    arr = scene.arrays[name].copy()
-                    if arr.shape[1] != block.shape[1]:
-                        raise ValueError(f"Scene {scene_id!r}: array {name!r} has {arr.shape[1]} columns; the rows "
-                                         f"have {block.shape[1]}.")
-                    arr[idx] = block[:n_upd]
-                    scene.arrays[name] = arr
+            rows = _update_rows(scene, rows, idx, len(add))
             for i, node in zip(idx, update, strict=True):
                 scene.objects[i] = node
             start = scene.n_objects
@@ -1457,26 +1431,74 @@ class DbStore:
             )
             if add:
                 self._insert_objects(cur, scene_id, doc["objects"][start:], start)
-            upd_ids = [n.object_id for n in update]
-            added = ids[start:]
-            for name, arr in arrays.items():
-                if name not in before:  # a new array (the scene had no objects, or a cache given in full)
-                    self._insert_array(cur, scene_id, name, arr, ids)
-                elif name.startswith(CACHE_PREFIX):
-                    if name in rows and upd_ids:
-                        self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ? AND "
-                                               "object_id = ?", [(scene_id, name, oid) for oid in upd_ids])
-                    new_rows = [(oid, idx[k]) for k, oid in enumerate(upd_ids)] if name in rows else []
-                    new_rows += [(oid, start + k) for k, oid in enumerate(added)]
-                    if new_rows:
-                        self._insert_score_rows(cur, scene_id, name, [oid for oid, _ in new_rows],
-                                                arr[[r for _, r in new_rows]])
-                    self._q(cur, "UPDATE arrays SET n_rows = ? WHERE scene_id = ? AND name = ?",
-                            (scene.n_objects, scene_id, name))
-                elif drop or add or name in rows:
-                    self._q(cur, "UPDATE arrays SET n_rows = ?, data = ? WHERE scene_id = ? AND name = ?",
-                            (scene.n_objects, np.ascontiguousarray(arr, dtype="<f4").tobytes(), scene_id, name))
+            self._write_changed_arrays(cur, scene, arrays, before, rows, [n.object_id for n in update], idx, start,
+                                       bool(drop or add))
         return scene
+
+    def _drop_arrays(self, cur: Any, scene: Scene, names: Iterable[str]) -> None:
+        """Remove the arrays ``names`` of ``scene`` (in RAM and stored), with their cache entry in the meta."""
+        scene_id = scene.scene_id
+        for name in names:
+            if name in scene.arrays:
+                del scene.arrays[name]
+                self._q(cur, "DELETE FROM arrays WHERE scene_id = ? AND name = ?", (scene_id, name))
+                self._q(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ?", (scene_id, name))
+                info = dict(scene.meta.get(CACHE_META_KEY) or {})
+                if name in info:
+                    del info[name]
+                    scene.meta = {k: v for k, v in scene.meta.items() if k != CACHE_META_KEY}
+                    if info:
+                        scene.meta[CACHE_META_KEY] = info
+
+    def _write_changed_arrays(self, cur: Any, scene: Scene, arrays: Mapping[str, np.ndarray], before: set[str],
+                              rows: Mapping[str, np.ndarray], upd_ids: list[str], idx: list[int], start: int,
+                              reshaped: bool) -> None:
+        """Write what :meth:`change_objects` changed in each array: a new array whole, a score cache row by row
+        (updated and added objects), another array whole when objects were added or removed or its rows given."""
+        scene_id, ids = scene.scene_id, scene.object_ids
+        added = ids[start:]
+        for name, arr in arrays.items():
+            if name not in before:  # a new array (the scene had no objects, or a cache given in full)
+                self._insert_array(cur, scene_id, name, arr, ids)
+            elif name.startswith(CACHE_PREFIX):
+                if name in rows and upd_ids:
+                    self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND name = ? AND "
+                                           "object_id = ?", [(scene_id, name, oid) for oid in upd_ids])
+                new_rows = [(oid, idx[k]) for k, oid in enumerate(upd_ids)] if name in rows else []
+                new_rows += [(oid, start + k) for k, oid in enumerate(added)]
+                if new_rows:
+                    self._insert_score_rows(cur, scene_id, name, [oid for oid, _ in new_rows],
+                                            arr[[r for _, r in new_rows]])
+                self._q(cur, "UPDATE arrays SET n_rows = ? WHERE scene_id = ? AND name = ?",
+                        (scene.n_objects, scene_id, name))
+            elif reshaped or name in rows:
+                self._q(cur, "UPDATE arrays SET n_rows = ?, data = ? WHERE scene_id = ? AND name = ?",
+                        (scene.n_objects, np.ascontiguousarray(arr, dtype="<f4").tobytes(), scene_id, name))
+
+
+def _update_rows(scene: Scene, rows: Mapping[str, Any], idx: list[int], n_add: int) -> dict[str, np.ndarray]:
+    """Check the row blocks of :meth:`DbStore.change_objects` (``[len(idx) + n_add, d]`` each, the updated objects'
+    rows first) and write the updated objects' rows into ``scene``'s arrays; return the blocks as float32."""
+    scene_id, n_upd = scene.scene_id, len(idx)
+    out: dict[str, np.ndarray] = {}
+    for name, block in rows.items():
+        block = np.asarray(block, dtype=np.float32)
+        if block.ndim != 2 or block.shape[0] != n_upd + n_add:
+            raise ValueError(
+                f"Scene {scene_id!r}: rows for array {name!r} have shape {list(block.shape)}; expected "
+                f"[{n_upd + n_add}, d] (the updated objects' rows, then the added objects')."
+            )
+        out[name] = block
+        if n_upd:
+            if name not in scene.arrays:
+                raise ValueError(f"Scene {scene_id!r} has no array {name!r} to update rows of.")
+            arr = scene.arrays[name].copy()
+            if arr.shape[1] != block.shape[1]:
+                raise ValueError(f"Scene {scene_id!r}: array {name!r} has {arr.shape[1]} columns; the rows "
+                                 f"have {block.shape[1]}.")
+            arr[idx] = block[:n_upd]
+            scene.arrays[name] = arr
+    return out
 
 
 class SceneReader:
