@@ -174,6 +174,53 @@ def _batched_logits(torch: Any, xb: Any, params: Sequence[Any], gens: Sequence[A
     return torch.bmm(h, W3)[:, :, 0] + b3
 
 
+_PARAMS = ("W1", "b1", "W2", "b2", "W3", "b3")
+
+
+def _targets(torch: Any, Yk: np.ndarray, attrs: Sequence[str], counts: dict[str, Any], tdt: Any) -> tuple[Any, Any, Any]:
+    """(targets ``[A, n]``, known-label mask ``[A, n]``, positive weight ``n_neg / n_pos`` ``[A, 1]``) of the
+    labels ``Yk`` ``[n, A]`` (1 positive, 0 negative, -1 unknown)."""
+    y_t = torch.from_numpy((Yk == 1).astype(np.float32).T.copy()).to(tdt)  # [A, n]
+    m_t = torch.from_numpy((Yk != -1).astype(np.float32).T.copy()).to(tdt)  # [A, n]
+    n_pos = np.array([counts[a]["n_pos"] for a in attrs], dtype=np.float64)
+    n_neg = np.array([counts[a]["n_neg"] for a in attrs], dtype=np.float64)
+    pos_weight = torch.from_numpy((n_neg / n_pos).astype(np.float32))[:, None].to(tdt)  # [A, 1]
+    return y_t, m_t, pos_weight
+
+
+def _fit_batched(torch: Any, X_t: Any, targets: tuple[Any, Any, Any], params: list[Any], gens: Sequence[Any],
+                 cfg: ProbeConfig, tdt: Any, progress: bool) -> None:
+    """Train the stacked ``params`` in place: Adam with cosine annealing, minibatches in one seeded order, the
+    masked, positive-weighted BCE summed over attributes (each attribute's loss the mean over its known labels)."""
+    import torch.nn.functional as F
+
+    y_t, m_t, pos_weight = targets
+    n, n_a = int(X_t.shape[0]), len(gens)
+    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
+    g_data = torch.Generator().manual_seed(cfg.seed)
+    bs = cfg.batch_size
+
+    bar = _progress(cfg.epochs, progress, f"probe training ({n_a} attributes)")
+    last = float("nan")
+    for _epoch in range(cfg.epochs):
+        perm = torch.randperm(n, generator=g_data)
+        for start in range(0, n, bs):
+            idx = perm[start : start + bs]
+            z = _batched_logits(torch, X_t[idx], params, gens, cfg, tdt)  # [A, b]
+            yb, mb = y_t[:, idx], m_t[:, idx]
+            loss_el = F.binary_cross_entropy_with_logits(z, yb, pos_weight=pos_weight, reduction="none")
+            loss = ((loss_el * mb).sum(dim=1) / mb.sum(dim=1).clamp(min=1.0)).sum()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            last = float(loss.detach()) / n_a
+        sched.step()
+        bar.set_postfix(loss=f"{last:.4f}")  # before update: a plain line printed by update shows it
+        bar.update(1)
+    bar.close()
+
+
 def train_probes(
     X: np.ndarray,
     Y: np.ndarray,
@@ -201,7 +248,6 @@ def train_probes(
         A :class:`ProbeSet` over the attributes with >= ``config.min_positives`` known positives.
     """
     torch = _torch()
-    import torch.nn.functional as F
 
     cfg = config or ProbeConfig()
     tdt = _torch_dtype(dtype)
@@ -218,45 +264,15 @@ def train_probes(
     n, d = X.shape
     n_a = len(attrs)
 
-    Yk = Y[:, cols]
-    y_t = torch.from_numpy((Yk == 1).astype(np.float32).T.copy()).to(tdt)  # [A, n]
-    m_t = torch.from_numpy((Yk != -1).astype(np.float32).T.copy()).to(tdt)  # [A, n]
-    n_pos = np.array([counts[a]["n_pos"] for a in attrs], dtype=np.float64)
-    n_neg = np.array([counts[a]["n_neg"] for a in attrs], dtype=np.float64)
-    pos_weight = torch.from_numpy((n_neg / n_pos).astype(np.float32))[:, None].to(tdt)  # [A, 1]
+    y_t, m_t, pos_weight = _targets(torch, Y[:, cols], attrs, counts, tdt)
     X_t = torch.from_numpy(X).to(tdt)
 
     gens, params = _batched_params(torch, cfg, attrs, d, tdt)
-    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs)
-    g_data = torch.Generator().manual_seed(cfg.seed)
-    bs = cfg.batch_size
-
     t0 = time.perf_counter()
-    bar = _progress(cfg.epochs, progress, f"probe training ({n_a} attributes)")
-    last = float("nan")
-    for _epoch in range(cfg.epochs):
-        perm = torch.randperm(n, generator=g_data)
-        for start in range(0, n, bs):
-            idx = perm[start : start + bs]
-            z = _batched_logits(torch, X_t[idx], params, gens, cfg, tdt)  # [A, b]
-            yb, mb = y_t[:, idx], m_t[:, idx]
-            loss_el = F.binary_cross_entropy_with_logits(z, yb, pos_weight=pos_weight, reduction="none")
-            loss = ((loss_el * mb).sum(dim=1) / mb.sum(dim=1).clamp(min=1.0)).sum()
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            last = float(loss.detach()) / n_a
-        sched.step()
-        bar.set_postfix(loss=f"{last:.4f}")  # before update: a plain line printed by update shows it
-        bar.update(1)
-    bar.close()
+    _fit_batched(torch, X_t, (y_t, m_t, pos_weight), params, gens, cfg, tdt, progress)
     logger.info("trained %d probes on %d objects (d=%d) in %.1fs", n_a, n, d, time.perf_counter() - t0)
 
-    out = {
-        k: t.detach().numpy().astype(np.float32)
-        for k, t in zip(("W1", "b1", "W2", "b2", "W3", "b3"), params, strict=True)
-    }
+    out = {k: t.detach().numpy().astype(np.float32) for k, t in zip(_PARAMS, params, strict=True)}
     out["W1"] = np.ascontiguousarray(out["W1"].transpose(1, 0, 2))  # [A, d, h1]
     return ProbeSet(
         attributes=attrs,
