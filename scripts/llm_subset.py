@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import random
 import statistics
@@ -127,15 +128,15 @@ def main(argv: list[str] | None = None) -> int:
         client = LLMClient.from_config(base_url=base_url, model=model, timeout_s=args.timeout, max_retries=1,
                                        cache_dir=False)
         cfg = BenchConfig(seed=args.seed, progress=False)
-        resources = build_resources(protocol, store, cfg, args.probes_dir or args.out / "probes")
-        resources["llm"] = client
+        resources = dataclasses.replace(build_resources(protocol, store, cfg, args.probes_dir or args.out / "probes"),
+                                        llm=client)
         seen = tuple(protocol.seen_compositions)
         train = TrainingData(
             protocol=protocol, store=store,
             train_pool=[(s, o) for s, ids in protocol.train_pool.items() for o in ids],
             seen_compositions=seen,
             query_forms={c: tuple(q.text for q in protocol.queries_for(c)) for c in seen},
-            seed=args.seed, config=cfg.fit_config(), resources=resources,
+            seed=args.seed, config=cfg.fit_settings(), resources=resources,
         )
         llm_dec = get_decomposer("llm", client=client, cache_dir=False, structured=True)
         summary: list[dict[str, Any]] = []

@@ -20,10 +20,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from frame_retrieval._io import atomic_write_text
 from frame_retrieval.bench.harness import BenchConfig, run_bench
 from frame_retrieval.bench.metrics import METRIC_NAMES
 from frame_retrieval.bench.report import render_report
-from frame_retrieval.bench.results import atomic_write_text
 from frame_retrieval.protocol.kfold import KFoldProtocol
 
 logger = logging.getLogger(__name__)
@@ -68,7 +68,7 @@ def run_kfold_bench(
     kp = KFoldProtocol.load(kfold_dir)
     cfg = config or BenchConfig()
     if "test" not in cfg.splits:
-        cfg.splits = (*cfg.splits, "test")
+        cfg = cfg.with_splits((*cfg.splits, "test"))
     note = on_method or (lambda m, s: logger.info("%s: %s", m, s))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

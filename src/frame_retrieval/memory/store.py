@@ -106,11 +106,6 @@ def _fix_rebuild_index(root: Path) -> str:
 
 
 # ---------------------------------------------------------------------------------------------- atomic writes
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically: temp file in the same folder, fsync, ``os.replace``."""
-    atomic_write_bytes(path, data)
-
-
 # ---------------------------------------------------------------------------------------------- JSON helpers
 def _jsonable(value: Any, source: str, where: str) -> Any:
     """A canonical JSON-ready copy of free-form metadata: dict keys sorted, tuples -> lists, numpy scalars -> Python."""
@@ -332,8 +327,14 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
         )
     if not isinstance(doc["arrays_sha256"], str):
         raise _fail(source, "arrays_sha256", "must be a hex string", "re-save the scene")
+    room_ids = _validate_rooms(doc, source)
+    object_ids = _validate_objects(doc, source, room_ids)
+    _validate_edges(doc, source, object_ids)
+    _validate_manifest(doc, source)
 
-    # rooms
+
+def _validate_rooms(doc: Any, source: str) -> set[str]:
+    """Check ``doc["rooms"]``; return the declared room ids."""
     if not isinstance(doc["rooms"], list):
         raise _fail(source, "rooms", f"must be a list, got {type(doc['rooms']).__name__}", "use [] for no rooms")
     room_ids: set[str] = set()
@@ -347,8 +348,11 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                 source, f"{where}.room_id", f"duplicate room id {rid!r}", "room ids must be unique within a scene"
             )
         room_ids.add(rid)
+    return room_ids
 
-    # objects
+
+def _validate_objects(doc: Any, source: str, room_ids: set[str]) -> set[str]:
+    """Check ``doc["objects"]`` (fields, unique ids, labels, boxes, rooms); return the object ids."""
     if not isinstance(doc["objects"], list):
         raise _fail(source, "objects", f"must be a list, got {type(doc['objects']).__name__}", "use [] for no objects")
     object_ids: set[str] = set()
@@ -376,32 +380,7 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                 f"must be a JSON object, got {type(o['extra']).__name__}",
                 "use {} for no extra metadata",
             )
-        labels = o["labels"]
-        if not isinstance(labels, dict):
-            raise _fail(
-                source,
-                f"{where}.labels",
-                f"must be a JSON object attribute -> true/false, got {type(labels).__name__}",
-                "use {} when no label is known",
-            )
-        for a, v in labels.items():
-            if a not in ATTRIBUTE_INDEX:
-                try:
-                    check_attribute(a)
-                except ValueError as e:
-                    raise _fail(
-                        source,
-                        f"{where}.labels",
-                        str(e).rstrip("."),
-                        "use vocabulary attribute names (frame_retrieval.vocab.ATTRIBUTES) as label keys",
-                    ) from None
-            if not isinstance(v, bool):
-                raise _fail(
-                    source,
-                    f"{where}.labels[{a!r}]",
-                    f"must be true or false, got {v!r}",
-                    "write known labels as true/false and leave unknown attributes out",
-                )
+        _validate_labels(o["labels"], source, where)
         _check_vec3(o["center"], source, f"{where}.center")
         _check_vec3(o["size"], source, f"{where}.size", nonneg=True)
         room = o["room"]
@@ -415,8 +394,40 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                     f"refers to room {room!r}, which the scene does not declare (declared: {have or 'none'})",
                     "add the room to 'rooms' or set the object's room to null",
                 )
+    return object_ids
 
-    # edges
+
+def _validate_labels(labels: Any, source: str, where: str) -> None:
+    """Check an object's labels: vocabulary attribute -> true/false."""
+    if not isinstance(labels, dict):
+        raise _fail(
+            source,
+            f"{where}.labels",
+            f"must be a JSON object attribute -> true/false, got {type(labels).__name__}",
+            "use {} when no label is known",
+        )
+    for a, v in labels.items():
+        if a not in ATTRIBUTE_INDEX:
+            try:
+                check_attribute(a)
+            except ValueError as e:
+                raise _fail(
+                    source,
+                    f"{where}.labels",
+                    str(e).rstrip("."),
+                    "use vocabulary attribute names (frame_retrieval.vocab.ATTRIBUTES) as label keys",
+                ) from None
+        if not isinstance(v, bool):
+            raise _fail(
+                source,
+                f"{where}.labels[{a!r}]",
+                f"must be true or false, got {v!r}",
+                "write known labels as true/false and leave unknown attributes out",
+            )
+
+
+def _validate_edges(doc: Any, source: str, object_ids: set[str]) -> None:
+    """Check ``doc["edges"]``: relation and two objects of the scene."""
     if not isinstance(doc["edges"], list):
         raise _fail(source, "edges", f"must be a list, got {type(doc['edges']).__name__}", "use [] for no edges")
     for i, edge in enumerate(doc["edges"]):
@@ -433,7 +444,9 @@ def _validate_scene_doc(doc: Any, source: str) -> None:
                     "edges may only connect objects of the same scene; drop the edge or add the object",
                 )
 
-    # manifest
+
+def _validate_manifest(doc: Any, source: str) -> None:
+    """Check ``doc["arrays"]``: safe names, 2-D float32 shapes with one row per object."""
     manifest = doc["arrays"]
     if not isinstance(manifest, dict):
         raise _fail(
@@ -691,8 +704,8 @@ def save_scene(scene: Scene, path: str | os.PathLike[str]) -> Path:
     """
     json_path, st_path = _scene_paths(path, str(scene.scene_id) if isinstance(scene, Scene) else None)
     _, text, blob, _ = _prepare(scene, f"scene {getattr(scene, 'scene_id', '?')!r} (saving to {json_path})")
-    _atomic_write_bytes(st_path, blob)
-    _atomic_write_bytes(json_path, text)
+    atomic_write_bytes(st_path, blob)
+    atomic_write_bytes(json_path, text)
     logger.debug("saved scene %s (%d objects) to %s", scene.scene_id, scene.n_objects, json_path)
     return json_path
 
@@ -896,7 +909,7 @@ class MemoryStore:
     @staticmethod
     def _write_index_doc(path: Path, meta: dict[str, Any], scenes: list[dict[str, Any]]) -> None:
         doc = {"format": MEMORY_FORMAT, "version": MEMORY_VERSION, "meta": meta, "scenes": scenes}
-        _atomic_write_bytes(path, _render_scene_json(doc))
+        atomic_write_bytes(path, _render_scene_json(doc))
 
     def _write_index(self) -> None:
         self._write_index_doc(self._index_path, self._meta, list(self._scenes.values()))
@@ -998,8 +1011,8 @@ class MemoryStore:
         sid = str(scene.scene_id) if isinstance(scene, Scene) else "?"
         json_path, st_path = self._paths(sid)
         doc, text, blob, arrays = _prepare(scene, f"scene {sid!r} (saving to {json_path})")
-        _atomic_write_bytes(st_path, blob)
-        _atomic_write_bytes(json_path, text)
+        atomic_write_bytes(st_path, blob)
+        atomic_write_bytes(json_path, text)
         return {
             "scene_id": sid,
             "n_objects": scene.n_objects,
