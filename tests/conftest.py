@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from tests._db import pg_base_or_skip
 from tests._fixtures import require_encoders_extra
+from tests._llm_fake import server  # noqa: F401  (the local chat-completions server fixture of the LLM tests)
 
 # Progress lines on stderr depend on how fast the machine is (a loop prints only after it has run a while), and
 # CliRunner mixes stderr into `result.output`: keep them out of every test's output. Tests of the progress helper

@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import json
-import threading
-import time
-from collections.abc import Iterator
-from dataclasses import dataclass, field
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
 import pytest
+from tests._llm_fake import ENV_VARS, FakeServer, Reply, completion_body
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
@@ -27,74 +23,6 @@ from frame_retrieval.llm import (
 )
 from frame_retrieval.queries import NOTE_NOTHING_RECOGNISED, get_decomposer
 from frame_retrieval.queries.llm_backend import PROMPT_HASH, build_messages, project_answer
-
-ENV_VARS = ("FRAME_LLM_BASE_URL", "OPENAI_BASE_URL", "FRAME_LLM_MODEL", "FRAME_LLM_API_KEY", "OPENAI_API_KEY",
-            "FRAME_LLM_CACHE_DIR")
-
-
-@dataclass
-class Reply:
-    """One scripted answer: HTTP status, the assistant content (or a raw body), and a delay before answering."""
-
-    content: str | None = None
-    status: int = 200
-    delay_s: float = 0.0
-    raw_body: bytes | None = None
-
-
-@dataclass
-class FakeServer:
-    url: str
-    replies: list[Reply] = field(default_factory=list)
-    requests: list[dict[str, Any]] = field(default_factory=list)
-    headers: list[dict[str, str]] = field(default_factory=list)
-
-    def script(self, *replies: Reply) -> None:
-        self.replies[:] = list(replies)
-
-
-def _completion(content: str) -> bytes:
-    return json.dumps({"id": "x", "object": "chat.completion",
-                       "choices": [{"index": 0, "message": {"role": "assistant", "content": content}}]}).encode()
-
-
-@pytest.fixture
-def server() -> Iterator[FakeServer]:
-    state = FakeServer(url="")
-
-    class Handler(BaseHTTPRequestHandler):
-        def log_message(self, *args: Any) -> None:  # keep test output clean
-            pass
-
-        def do_POST(self) -> None:
-            n = int(self.headers.get("Content-Length", "0"))
-            body = json.loads(self.rfile.read(n))
-            state.requests.append({"path": self.path, **body})
-            state.headers.append(dict(self.headers))
-            reply = state.replies.pop(0) if len(state.replies) > 1 else (state.replies[0] if state.replies else Reply("{}"))
-            if reply.delay_s:
-                time.sleep(reply.delay_s)
-            data = reply.raw_body if reply.raw_body is not None else (
-                _completion(reply.content or "") if reply.status == 200 else json.dumps({"error": {"message": "boom"}}).encode())
-            try:
-                self.send_response(reply.status)
-                self.send_header("Content-Type", "application/json")
-                self.send_header("Content-Length", str(len(data)))
-                self.end_headers()
-                self.wfile.write(data)
-            except (BrokenPipeError, ConnectionResetError):
-                pass  # the client gave up (timeout test)
-
-    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-    httpd.daemon_threads = True
-    thread = threading.Thread(target=httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
-    thread.start()
-    state.url = f"http://127.0.0.1:{httpd.server_address[1]}/v1"
-    try:
-        yield state
-    finally:
-        httpd.shutdown()
-        httpd.server_close()
 
 
 @pytest.fixture(autouse=True)
@@ -294,7 +222,7 @@ def test_cli_llm(server: FakeServer, tmp_path: Path) -> None:
 
 def test_client_sums_the_servers_token_usage(server: FakeServer, tmp_path: Path) -> None:
     def with_usage(prompt: Any, completion: Any) -> bytes:
-        body = json.loads(_completion("ok"))
+        body = json.loads(completion_body("ok"))
         body["usage"] = {"prompt_tokens": prompt, "completion_tokens": completion}
         return json.dumps(body).encode()
 

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from tests.test_llm import ENV_VARS, FakeServer, Reply, server  # noqa: F401  (the fixture)
+from tests._llm_fake import ENV_VARS, FakeServer, Reply
 
 from frame_retrieval.llm import LLMClient
 from frame_retrieval.llm.client import LLMResponseError, schema_errors
@@ -30,7 +30,7 @@ def _clean(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("FRAME_LLM_STRUCTURED", raising=False)
 
 
-def _client(server: FakeServer, tmp_path: Path | None = None) -> LLMClient:  # noqa: F811
+def _client(server: FakeServer, tmp_path: Path | None = None) -> LLMClient:
     return LLMClient(base_url=server.url, model="m", cache_dir=tmp_path, backoff_s=0.01, timeout_s=5.0)
 
 
@@ -45,7 +45,7 @@ def test_schema_errors_hand_checked() -> None:
     assert schema_errors([1], SCHEMA) == ["$: expected object, got list"]
 
 
-def test_request_carries_the_schema_and_a_valid_answer_is_returned(server: FakeServer, tmp_path: Path) -> None:  # noqa: F811
+def test_request_carries_the_schema_and_a_valid_answer_is_returned(server: FakeServer, tmp_path: Path) -> None:
     server.script(Reply('{"name": "chair", "count": 2}'))
     client = _client(server, tmp_path)
     assert client.chat_json([{"role": "user", "content": "q"}], schema=SCHEMA, schema_name="thing") == {
@@ -57,7 +57,7 @@ def test_request_carries_the_schema_and_a_valid_answer_is_returned(server: FakeS
     assert len(server.requests) == 1 and client.stats.cache_hits == 1
 
 
-def test_answer_outside_the_schema_is_asked_again_then_refused(server: FakeServer) -> None:  # noqa: F811
+def test_answer_outside_the_schema_is_asked_again_then_refused(server: FakeServer) -> None:
     server.script(Reply('{"name": "chair"}'), Reply('{"name": "chair", "count": 1}'))
     assert _client(server).chat_json([{"role": "user", "content": "q"}], schema=SCHEMA)["count"] == 1
     assert len(server.requests) == 2
@@ -69,7 +69,7 @@ def test_answer_outside_the_schema_is_asked_again_then_refused(server: FakeServe
     assert len(server.requests) == 2
 
 
-def test_structured_decomposer(server: FakeServer, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # noqa: F811
+def test_structured_decomposer(server: FakeServer, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     good = json.dumps({"weights": {"cat_table": 1.0, "mat_wood": 0.8}, "rationale": "wooden table"})
     server.script(Reply(good))
     dec = get_decomposer("llm", base_url=server.url, model="m", cache_dir=False, backoff_s=0.01, structured=True)
@@ -93,7 +93,7 @@ def test_structured_decomposer(server: FakeServer, tmp_path: Path, monkeypatch: 
     assert server.requests[0]["response_format"]["type"] == "json_schema"
 
 
-def test_decomposer_accepts_out_of_range_weights_and_clips_them(server: FakeServer, tmp_path: Path) -> None:  # noqa: F811
+def test_decomposer_accepts_out_of_range_weights_and_clips_them(server: FakeServer, tmp_path: Path) -> None:
     """llama.cpp's grammars keep keys and types but not numeric bounds: a weight of 3 is a usable answer, clipped."""
     server.script(Reply(json.dumps({"weights": {"cat_chair": 3, "mat_wood": 0.5}, "exclusions": {"mat_metal": 2}})))
     dec = get_decomposer("llm", base_url=server.url, model="m", cache_dir=False, structured=True, backoff_s=0.01)

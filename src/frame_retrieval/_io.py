@@ -30,6 +30,12 @@ def current_umask() -> int:
     return mask
 
 
+def frame_home() -> Path:
+    """The folder frame-retrieval keeps what it builds in (worlds, protocols, unpacked models): ``$FRAME_HOME``, else
+    ``~/.cache/frame-retrieval``."""
+    return Path(os.environ.get("FRAME_HOME", Path.home() / ".cache" / "frame-retrieval"))
+
+
 def new_file_mode(path: str | os.PathLike[str] | None = None) -> int:
     """The mode ``open(path, "w")`` would leave: an existing file's own mode, else ``0o666 & ~umask``."""
     if path is not None:

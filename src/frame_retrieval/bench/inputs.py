@@ -16,16 +16,12 @@ protocol built with seed 0: it rebuilds ``W/protocol`` with seed 1, as the resul
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Callable
 from pathlib import Path
 
+from frame_retrieval._io import frame_home
+
 logger = logging.getLogger(__name__)
-
-
-def frame_home() -> Path:
-    """Where ``frame bench`` keeps the worlds and protocols it builds: ``$FRAME_HOME`` or ``~/.cache/frame-retrieval``."""
-    return Path(os.environ.get("FRAME_HOME", Path.home() / ".cache" / "frame-retrieval"))
 
 
 def protocol_is_current(protocol_dir: Path, memory: Path, seed: int) -> str | None:

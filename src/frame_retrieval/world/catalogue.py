@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -40,104 +41,23 @@ class ShaderStyle:
     metallic: tuple[float, float]
 
 
-def _s(name: str, look: str, rough: tuple[float, float], metal: tuple[float, float] = (0.0, 0.0)) -> ShaderStyle:
-    return ShaderStyle(name, look, rough, metal)
+def _read_shader_table() -> dict[str, tuple[ShaderStyle, ...]]:
+    """The shader variants of every material kind, from the package's ``data/world-shaders.tsv`` (one tab-separated
+    row per variant: kind, name, look, roughness mean and sd, metallic mean and sd), in the file's order."""
+    text = resources.files("frame_retrieval").joinpath("data", "world-shaders.tsv").read_text(encoding="utf-8")
+    kinds: dict[str, list[ShaderStyle]] = {}
+    for line in text.splitlines():
+        if not line.strip() or line.startswith("#"):
+            continue
+        kind, name, look, r_mean, r_sd, m_mean, m_sd = line.split("\t")
+        style = ShaderStyle(name, look, (float(r_mean), float(r_sd)), (float(m_mean), float(m_sd)))
+        kinds.setdefault(kind, []).append(style)
+    return {kind: tuple(styles) for kind, styles in kinds.items()}
 
 
-#: material kind -> shader variants. Kinds outside the vocabulary (glass, plastic, stone, ...) are distractors.
-MATERIAL_KINDS: dict[str, tuple[ShaderStyle, ...]] = {
-    "wood": (
-        _s("Oak_Veneer_Mat", "oak veneer", (0.55, 0.12)),
-        _s("Walnut_Wood", "dark walnut wood", (0.5, 0.12)),
-        _s("Pine_Planks", "knotty pine wood", (0.7, 0.1)),
-        _s("Dark_Wood_Smooth", "smooth dark-stained wood", (0.35, 0.12)),
-        _s("Light_Birch_Wood", "pale birch wood", (0.6, 0.1)),
-        _s("Teak_Wood_Mat", "warm teak wood", (0.5, 0.1)),
-        _s("Cherry_Wood_Polished", "polished cherry wood", (0.2, 0.08)),
-        _s("Ash_Wood_Grain", "grained ash wood", (0.65, 0.1)),
-        _s("Reclaimed_Wood_Rough", "weathered reclaimed wood", (0.85, 0.06)),
-        _s("Lacquered_Wood_White", "white lacquered wood", (0.15, 0.06), (0.1, 0.1)),
-    ),
-    "metal": (
-        _s("Brushed_Steel", "brushed steel", (0.4, 0.1), (0.95, 0.04)),
-        _s("Chrome_Polished", "polished chrome", (0.08, 0.04), (1.0, 0.0)),
-        _s("Black_Metal_Matte", "matte black metal", (0.8, 0.08), (0.85, 0.1)),
-        _s("Brass_Mat", "brass", (0.3, 0.1), (1.0, 0.0)),
-        _s("Aluminium_Anodized", "anodized aluminium", (0.45, 0.1), (0.9, 0.05)),
-        _s("Stainless_Steel", "stainless steel", (0.25, 0.08), (1.0, 0.0)),
-        _s("Wrought_Iron", "wrought iron", (0.85, 0.06), (0.8, 0.1)),
-        _s("Copper_Metal", "burnished copper", (0.3, 0.1), (1.0, 0.0)),
-        _s("Gunmetal_Powder_Coat", "powder-coated gunmetal", (0.7, 0.08), (0.6, 0.15)),
-        _s("Gold_Metal_Leaf", "gilded gold metal", (0.2, 0.08), (1.0, 0.0)),
-    ),
-    "fabric": (
-        _s("Linen_Weave", "woven linen", (0.92, 0.04)),
-        _s("Cotton_Fabric", "soft cotton fabric", (0.9, 0.05)),
-        _s("Velvet_Upholstery", "plush velvet upholstery", (0.75, 0.08)),
-        _s("Wool_Blend_Fabric", "wool-blend fabric", (0.93, 0.04)),
-        _s("Boucle_Textile", "nubby boucle textile", (0.95, 0.03)),
-        _s("Polyester_Cloth", "polyester cloth", (0.85, 0.06)),
-        _s("Tweed_Fabric", "tweed fabric", (0.94, 0.03)),
-        _s("Chenille_Fabric", "chenille fabric", (0.9, 0.04)),
-    ),
-    "leather": (
-        _s("Leather_Brown", "brown leather", (0.5, 0.1)),
-        _s("Faux_Leather_Black", "black faux leather", (0.35, 0.1)),
-        _s("Leather_Tan_Aniline", "tan aniline leather", (0.55, 0.1)),
-        _s("Suede_Leather", "suede leather", (0.9, 0.04)),
-    ),
-    "mirror": (
-        _s("Mirror_Glass", "mirrored glass", (0.03, 0.02), (1.0, 0.0)),
-        _s("Mirror_Reflective", "reflective mirror surface", (0.02, 0.01), (1.0, 0.0)),
-        _s("Mirror_Silvered", "silvered mirror", (0.05, 0.02), (0.95, 0.03)),
-    ),
-    "rug": (
-        _s("Rug_Persian", "patterned persian rug pile", (0.95, 0.03)),
-        _s("Rug_Wool_Pile", "thick wool rug pile", (0.96, 0.02)),
-        _s("Rug_Jute_Woven", "woven jute rug", (0.97, 0.02)),
-        _s("Shag_Rug", "shaggy rug", (0.98, 0.01)),
-        _s("Rug_Kilim", "flat-woven kilim rug", (0.94, 0.03)),
-    ),
-    "ceramic": (
-        _s("Ceramic_Glazed", "glazed ceramic", (0.12, 0.06)),
-        _s("Porcelain_White", "white porcelain", (0.08, 0.04)),
-        _s("Ceramic_Tile", "ceramic tile", (0.25, 0.08)),
-        _s("Stoneware_Ceramic", "speckled stoneware ceramic", (0.6, 0.1)),
-        _s("Terracotta_Ceramic", "terracotta ceramic", (0.85, 0.05)),
-    ),
-    "glass": (
-        _s("Glass_Clear", "clear glass", (0.04, 0.02)),
-        _s("Frosted_Glass", "frosted glass", (0.5, 0.1)),
-        _s("Tinted_Glass_Mat", "smoked tinted glass", (0.06, 0.03)),
-    ),
-    "plastic": (
-        _s("Plastic_White_Glossy", "glossy white plastic", (0.2, 0.08)),
-        _s("ABS_Plastic_Black", "black plastic", (0.45, 0.1)),
-        _s("Polypropylene_Mat", "moulded polypropylene", (0.6, 0.1)),
-        _s("Acrylic_Clear", "clear acrylic", (0.1, 0.05)),
-    ),
-    "stone": (
-        _s("Marble_Carrara", "white carrara marble", (0.15, 0.06)),
-        _s("Granite_Polished", "polished granite", (0.12, 0.05)),
-        _s("Concrete_Raw", "raw concrete", (0.9, 0.04)),
-        _s("Travertine_Stone", "travertine stone", (0.6, 0.1)),
-    ),
-    "paper": (
-        _s("Canvas_Print", "printed canvas", (0.85, 0.05)),
-        _s("Paper_Poster", "paper poster", (0.8, 0.06)),
-        _s("Photo_Print_Gloss", "glossy photo print", (0.15, 0.06)),
-        _s("Book_Cover_Paper", "paper and card", (0.75, 0.08)),
-    ),
-    "foliage": (
-        _s("Plant_Leaves", "green leaves", (0.6, 0.1)),
-        _s("Foliage_Green", "lush green foliage", (0.55, 0.1)),
-        _s("Leaf_Mat", "waxy leaves", (0.4, 0.1)),
-    ),
-    "screen": (
-        _s("Screen_Black_Glass", "black glass screen", (0.05, 0.02)),
-        _s("Display_Panel", "dark display panel", (0.1, 0.04)),
-    ),
-}
+#: material kind -> shader variants (``data/world-shaders.tsv``). Kinds outside the vocabulary (glass, plastic,
+#: stone, ...) are distractors.
+MATERIAL_KINDS: dict[str, tuple[ShaderStyle, ...]] = _read_shader_table()
 
 #: Shader names that name no material (real asset packs are full of them). ``{n}`` is a number.
 OPAQUE_SHADERS: tuple[str, ...] = (
