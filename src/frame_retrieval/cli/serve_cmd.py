@@ -21,7 +21,9 @@ def serve(
     ),
     probes: Path = typer.Option(..., "--probes", help="Probe directory (from `frame probes train`)."),
     host: str = typer.Option(
-        DEFAULT_HOST, "--host", help="Address to bind. Default: this machine only; 0.0.0.0 exposes it to the network (needs --token)."
+        DEFAULT_HOST,
+        "--host",
+        help="Address to bind. Default: this machine only; 0.0.0.0 exposes it to the network (needs --token).",
     ),
     port: int = typer.Option(DEFAULT_PORT, "--port", help="TCP port."),
     backend: str = typer.Option("lexicon", "--backend", help="Default decomposer: lexicon | target | llm | oracle."),
@@ -29,8 +31,12 @@ def serve(
         False, "--write-caches", help="Save score caches computed at startup back into the memory (default: RAM only)."
     ),
     log_level: str = typer.Option("info", "--log-level", help="uvicorn log level: critical|error|warning|info|debug."),
-    llm_base_url: str | None = typer.Option(None, "--llm-base-url", help="OpenAI-compatible base URL (else FRAME_LLM_BASE_URL)."),
-    llm_model: str | None = typer.Option(None, "--llm-model", help="Model name (else FRAME_LLM_MODEL, default gpt-4o-mini)."),
+    llm_base_url: str | None = typer.Option(
+        None, "--llm-base-url", help="OpenAI-compatible base URL (else FRAME_LLM_BASE_URL)."
+    ),
+    llm_model: str | None = typer.Option(
+        None, "--llm-model", help="Model name (else FRAME_LLM_MODEL, default gpt-4o-mini)."
+    ),
     llm_timeout: float = typer.Option(60.0, "--llm-timeout", help="Seconds per LLM request attempt."),
     max_body_bytes: int | None = typer.Option(
         None, "--max-body-bytes", help="Largest request body in bytes (else FRAME_MAX_BODY_BYTES, 65536); larger: 413."
@@ -39,12 +45,17 @@ def serve(
         None, "--max-json-depth", help="Deepest JSON nesting of a request body (else FRAME_MAX_JSON_DEPTH, 64)."
     ),
     token: str | None = typer.Option(
-        None, "--token", envvar="FRAME_SERVICE_TOKEN", show_envvar=True,
+        None,
+        "--token",
+        envvar="FRAME_SERVICE_TOKEN",
+        show_envvar=True,
         help="Bearer token every API request must carry (else FRAME_SERVICE_TOKEN); required off loopback.",
     ),
     workers: int = typer.Option(1, "--workers", help="Server processes (each holds the memory; database: shared)."),
     refresh_s: float = typer.Option(
-        0.0, "--refresh-s", help="Read the memory's version at most this often to see other processes' writes (0: always)."
+        0.0,
+        "--refresh-s",
+        help="Read the memory's version at most this often to see other processes' writes (0: always).",
     ),
     max_batch: int = typer.Option(64, "--max-batch", help="Queries in one POST /v1/query/batch."),
     max_objects: int = typer.Option(5000, "--max-objects", help="Objects in one write request."),
@@ -79,19 +90,35 @@ def serve(
     try:
         check_exposure(host, token)
         service_limits = ServiceLimits(
-            max_batch=max_batch, max_objects=max_objects, max_write_body_bytes=max_write_body_bytes,
-            llm_per_minute=llm_per_minute, llm_burst=llm_burst, llm_cache_entries=llm_cache_entries,
+            max_batch=max_batch,
+            max_objects=max_objects,
+            max_write_body_bytes=max_write_body_bytes,
+            llm_per_minute=llm_per_minute,
+            llm_burst=llm_burst,
+            llm_cache_entries=llm_cache_entries,
         )
     except (TokenRequiredError, ValueError) as e:
-        fail(str(e).replace("ServiceLimits.", "--").replace("_", "-") if not isinstance(e, TokenRequiredError)
-             else str(e))
+        fail(
+            str(e).replace("ServiceLimits.", "--").replace("_", "-")
+            if not isinstance(e, TokenRequiredError)
+            else str(e)
+        )
     warning = exposure_warning(host, token)
     if warning:
         typer.echo(f"Warning: {warning}", err=True)
     llm_config: dict[str, Any] = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout}
     try:
-        app = create_app(memory, probes, backend, llm_config=llm_config, write_caches=write_caches, limits=limits,
-                         token=token, service_limits=service_limits, refresh_s=refresh_s)
+        app = create_app(
+            memory,
+            probes,
+            backend,
+            llm_config=llm_config,
+            write_caches=write_caches,
+            limits=limits,
+            token=token,
+            service_limits=service_limits,
+            refresh_s=refresh_s,
+        )
     except MissingDependencyError:
         raise  # one install hint, exit code 1 (cli.main.FrameGroup)
     except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
@@ -110,13 +137,22 @@ def serve(
 
     from frame_retrieval._wording import cli_wording
 
-    settings = {"memory": str(memory), "probes": str(probes), "backend": backend, "llm_config": llm_config,
-                "write_caches": write_caches, "token": token, "refresh_s": refresh_s,
-                "input_limits": asdict(limits), "service_limits": asdict(service_limits)}
+    settings = {
+        "memory": str(memory),
+        "probes": str(probes),
+        "backend": backend,
+        "llm_config": llm_config,
+        "write_caches": write_caches,
+        "token": token,
+        "refresh_s": refresh_s,
+        "input_limits": asdict(limits),
+        "service_limits": asdict(service_limits),
+    }
     try:
         with cli_wording(False):  # answers to HTTP clients name no CLI flags
-            serve_settings(settings, host=host, port=port, log_level=log_level, workers=workers,
-                           app=app if workers == 1 else None)
+            serve_settings(
+                settings, host=host, port=port, log_level=log_level, workers=workers, app=app if workers == 1 else None
+            )
     except ValueError as e:
         fail(str(e))
     except OSError as e:  # e.g. the address is in use or not on this machine

@@ -50,11 +50,13 @@ try:  # orjson is part of the service extra; the standard library is the fallbac
         return orjson.loads(data)
 
 except ImportError:  # pragma: no cover - orjson is installed with the service extra
+
     def _dumps(value: Any) -> bytes:
         return json.dumps(value, ensure_ascii=False, separators=(",", ":")).encode()
 
     def _loads(data: bytes) -> Any:
         return json.loads(data)
+
 
 logger = logging.getLogger(__name__)
 
@@ -71,8 +73,9 @@ class _Strict(BaseModel):
 class QueryRequest(_Strict):
     """Body of ``POST /v1/query``."""
 
-    scene_id: str = Field(..., min_length=1, max_length=512, description="A scene id from GET /v1/scenes.",
-                          examples=["house_000"])
+    scene_id: str = Field(
+        ..., min_length=1, max_length=512, description="A scene id from GET /v1/scenes.", examples=["house_000"]
+    )
     query: str = Field(
         ...,
         min_length=1,
@@ -81,8 +84,11 @@ class QueryRequest(_Strict):
         examples=["a wooden table, preferably not metal"],
     )
     top_k: int | None = Field(
-        5, ge=1, le=1_000_000, strict=True,
-        description="How many objects to return, best first (at most 1000000); null for all of them."
+        5,
+        ge=1,
+        le=1_000_000,
+        strict=True,
+        description="How many objects to return, best first (at most 1000000); null for all of them.",
     )
     backend: Backend | None = Field(None, description="Decomposer; default: the one the service was started with.")
 
@@ -90,8 +96,12 @@ class QueryRequest(_Strict):
 class BatchRequest(_Strict):
     """Body of ``POST /v1/query/batch``: several queries (each on its own scene), answered in order."""
 
-    queries: list[QueryRequest] = Field(..., min_length=1, max_length=1000,
-                                        description="The queries (at most the service's batch limit, 64 by default).")
+    queries: list[QueryRequest] = Field(
+        ...,
+        min_length=1,
+        max_length=1000,
+        description="The queries (at most the service's batch limit, 64 by default).",
+    )
 
 
 class SearchRequest(_Strict):
@@ -320,9 +330,17 @@ class ErrorOut(BaseModel):
 
 
 def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
-    what = {400: "Malformed body", 401: "Missing or wrong token", 404: "Unknown scene or object",
-            409: "Conflict (exists, read-only memory, busy)", 413: "Body too large", 422: "Invalid field",
-            429: "LLM rate limit", 502: "LLM failed", 503: "LLM not configured"}
+    what = {
+        400: "Malformed body",
+        401: "Missing or wrong token",
+        404: "Unknown scene or object",
+        409: "Conflict (exists, read-only memory, busy)",
+        413: "Body too large",
+        422: "Invalid field",
+        429: "LLM rate limit",
+        502: "LLM failed",
+        503: "LLM not configured",
+    }
     return {c: {"model": ErrorOut, "description": what[c]} for c in codes}
 
 
@@ -341,9 +359,17 @@ Send = Callable[[Message], Awaitable[None]]
 
 
 async def _send_json(send: Send, status: int, body: bytes, headers: list[tuple[bytes, bytes]] | None = None) -> None:
-    await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
-                            *(headers or [])]})
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(body)).encode()),
+                *(headers or []),
+            ],
+        }
+    )
     await send({"type": "http.response.body", "body": body})
 
 
@@ -380,8 +406,10 @@ class TokenGuard:
             await self.app(scope, receive, send)
             return
         if not got:
-            msg = ("This service needs a token: send the header 'Authorization: Bearer <token>' with the token the "
-                   "service was started with (frame serve --token, or FRAME_SERVICE_TOKEN).")
+            msg = (
+                "This service needs a token: send the header 'Authorization: Bearer <token>' with the token the "
+                "service was started with (frame serve --token, or FRAME_SERVICE_TOKEN)."
+            )
         elif scheme.lower() != "bearer":
             msg = f"The Authorization header must be 'Bearer <token>'; got the scheme {scheme!r}."
         else:
@@ -429,8 +457,10 @@ class BodyGuard:
     def _too_large(size: int, cap: int, write: bool, exact: bool = True) -> str:
         got = f"{size:,} bytes" if exact else f"more than {cap:,} bytes"
         if write:
-            return (f"The request body is {got}; the limit for writes and batches is {cap:,} bytes (frame serve "
-                    "--max-write-body-bytes). Send fewer objects or queries per request.")
+            return (
+                f"The request body is {got}; the limit for writes and batches is {cap:,} bytes (frame serve "
+                "--max-write-body-bytes). Send fewer objects or queries per request."
+            )
         return (
             f"The request body is {got}; the limit is {cap:,} bytes (FRAME_MAX_BODY_BYTES, or frame serve "
             "--max-body-bytes). Send a smaller body: a query is at most 2000 characters."
@@ -452,26 +482,28 @@ class BodyGuard:
         if depth > limits.max_json_depth:
             return 400, (
                 f"The request body is JSON nested {depth:,} levels deep; the limit is {limits.max_json_depth} "
-                "(FRAME_MAX_JSON_DEPTH). Send a flat JSON object such as {\"scene_id\": ..., \"query\": ...}."
+                '(FRAME_MAX_JSON_DEPTH). Send a flat JSON object such as {"scene_id": ..., "query": ...}.'
             )
         try:
             value = json.loads(text)
         except json.JSONDecodeError as exc:
             return 400, (
                 f"The request body is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}. Send a "
-                "JSON object such as {\"scene_id\": \"house_000\", \"query\": \"a wooden table\"}."
+                'JSON object such as {"scene_id": "house_000", "query": "a wooden table"}.'
             )
         except (ValueError, RecursionError) as exc:  # pragma: no cover - the checks above come first
             return 400, f"The request body cannot be read as JSON ({exc}). Send a flat JSON object."
         found = first_lone_surrogate(value)
         if found is not None:
             path, _ = found
-            return 422, [{
-                "loc": ["body", *path],
-                "msg": "contains a lone UTF-16 surrogate escape (such as \\ud800 without its pair), which is not "
-                       "text; send valid Unicode (a surrogate pair, or the character itself in UTF-8)",
-                "type": "value_error",
-            }]
+            return 422, [
+                {
+                    "loc": ["body", *path],
+                    "msg": "contains a lone UTF-16 surrogate escape (such as \\ud800 without its pair), which is not "
+                    "text; send valid Unicode (a surrogate pair, or the character itself in UTF-8)",
+                    "type": "value_error",
+                }
+            ]
         return None
 
     @staticmethod
@@ -636,8 +668,10 @@ def build_app(
         return None
 
     app.add_middleware(BodyGuard, limits=lambda: app.state.input_limits, write_cap=write_cap)
-    app._front = TokenGuard(FastQuery(app._fastapi, service=lambda: app.state.service,
-                                      limits=lambda: app.state.input_limits), token=lambda: app.state.token)
+    app._front = TokenGuard(
+        FastQuery(app._fastapi, service=lambda: app.state.service, limits=lambda: app.state.input_limits),
+        token=lambda: app.state.token,
+    )
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
     @app.exception_handler(ServiceError)
@@ -660,14 +694,21 @@ def build_app(
     # pages ---------------------------------------------------------------------------------------------------
     @app.get("/", include_in_schema=False)
     def root() -> dict[str, Any]:
-        return {"service": "frame-retrieval", "api": API, "docs": "/docs", "page": "/ui",
-                "endpoints": [f"{m} {p}" for m, p in ENDPOINTS]}
+        return {
+            "service": "frame-retrieval",
+            "api": API,
+            "docs": "/docs",
+            "page": "/ui",
+            "endpoints": [f"{m} {p}" for m, p in ENDPOINTS],
+        }
 
     @app.get("/docs", include_in_schema=False)
     def docs() -> HTMLResponse:
         return get_swagger_ui_html(
-            openapi_url="/openapi.json", title="FRAME retrieval service - API docs",
-            swagger_js_url="/static/swagger/swagger-ui-bundle.js", swagger_css_url="/static/swagger/swagger-ui.css",
+            openapi_url="/openapi.json",
+            title="FRAME retrieval service - API docs",
+            swagger_js_url="/static/swagger/swagger-ui-bundle.js",
+            swagger_css_url="/static/swagger/swagger-ui.css",
             swagger_favicon_url="/static/swagger/favicon-32x32.png",
         )
 
@@ -682,8 +723,12 @@ def build_app(
     def health() -> dict[str, Any]:
         return service.health()
 
-    @r.get("/vocabulary", response_model=VocabularyOut, summary="Attributes by family, and which have a probe",
-           responses=READ_ERRORS)
+    @r.get(
+        "/vocabulary",
+        response_model=VocabularyOut,
+        summary="Attributes by family, and which have a probe",
+        responses=READ_ERRORS,
+    )
     def vocabulary() -> dict[str, Any]:
         return service.vocabulary()
 
@@ -691,24 +736,36 @@ def build_app(
     def scenes() -> dict[str, Any]:
         return service.list_scenes()
 
-    @r.get("/scenes/{scene_id}", response_model=SceneOut, summary="One scene: rooms, edges, objects with boxes",
-           responses=SCENE_ERRORS)
+    @r.get(
+        "/scenes/{scene_id}",
+        response_model=SceneOut,
+        summary="One scene: rooms, edges, objects with boxes",
+        responses=SCENE_ERRORS,
+    )
     def get_scene(scene_id: str) -> dict[str, Any]:
         return service.get_scene(scene_id)
 
-    @r.get("/scenes/{scene_id}/objects", response_model=ObjectsOut, summary="The objects of one scene (short)",
-           responses=SCENE_ERRORS)
+    @r.get(
+        "/scenes/{scene_id}/objects",
+        response_model=ObjectsOut,
+        summary="The objects of one scene (short)",
+        responses=SCENE_ERRORS,
+    )
     def objects(scene_id: str) -> dict[str, Any]:
         return service.objects(scene_id)
 
-    @r.post("/scenes", response_model=WrittenOut, status_code=201, summary="Create a scene (409 when it exists)",
-            responses=WRITE_ERRORS)
+    @r.post(
+        "/scenes",
+        response_model=WrittenOut,
+        status_code=201,
+        summary="Create a scene (409 when it exists)",
+        responses=WRITE_ERRORS,
+    )
     def create_scene(body: SceneIn) -> dict[str, Any]:
         doc = body.model_dump(exclude={"scene_id"})
         return service.create_scene(body.scene_id, doc, replace=False)
 
-    @r.put("/scenes/{scene_id}", response_model=WrittenOut, summary="Create or replace a scene",
-           responses=WRITE_ERRORS)
+    @r.put("/scenes/{scene_id}", response_model=WrittenOut, summary="Create or replace a scene", responses=WRITE_ERRORS)
     def replace_scene(scene_id: str, body: SceneBody) -> dict[str, Any]:
         return service.create_scene(scene_id, body.model_dump(), replace=True)
 
@@ -716,23 +773,39 @@ def build_app(
     def delete_scene(scene_id: str) -> dict[str, Any]:
         return service.delete_scene(scene_id)
 
-    @r.post("/scenes/{scene_id}/objects", response_model=WrittenOut, summary="Add objects (with embeddings)",
-            responses=WRITE_ERRORS)
+    @r.post(
+        "/scenes/{scene_id}/objects",
+        response_model=WrittenOut,
+        summary="Add objects (with embeddings)",
+        responses=WRITE_ERRORS,
+    )
     def add_objects(scene_id: str, body: ObjectsIn) -> dict[str, Any]:
         return service.add_objects(scene_id, [o.model_dump() for o in body.objects])
 
-    @r.put("/scenes/{scene_id}/objects/{object_id}", response_model=WrittenOut,
-           summary="Update one object (fields; embeddings when given)", responses=WRITE_ERRORS)
+    @r.put(
+        "/scenes/{scene_id}/objects/{object_id}",
+        response_model=WrittenOut,
+        summary="Update one object (fields; embeddings when given)",
+        responses=WRITE_ERRORS,
+    )
     def update_object(scene_id: str, object_id: str, body: ObjectFields) -> dict[str, Any]:
         return service.update_object(scene_id, object_id, body.model_dump())
 
-    @r.delete("/scenes/{scene_id}/objects/{object_id}", response_model=WrittenOut, summary="Remove one object",
-              responses=WRITE_ERRORS)
+    @r.delete(
+        "/scenes/{scene_id}/objects/{object_id}",
+        response_model=WrittenOut,
+        summary="Remove one object",
+        responses=WRITE_ERRORS,
+    )
     def remove_object(scene_id: str, object_id: str) -> dict[str, Any]:
         return service.remove_objects(scene_id, [object_id])
 
-    @r.post("/scenes/{scene_id}/objects/remove", response_model=WrittenOut, summary="Remove several objects",
-            responses=WRITE_ERRORS)
+    @r.post(
+        "/scenes/{scene_id}/objects/remove",
+        response_model=WrittenOut,
+        summary="Remove several objects",
+        responses=WRITE_ERRORS,
+    )
     def remove_objects(scene_id: str, body: RemoveObjectsIn) -> dict[str, Any]:
         return service.remove_objects(scene_id, body.object_ids)
 
@@ -743,8 +816,9 @@ def build_app(
             return await run_in_threadpool(fn)  # a network call: off the event loop
         return fn()
 
-    @r.post("/decompose", response_model=DecompositionOut, summary="Query text -> attribute weights",
-            responses=QUERY_ERRORS)
+    @r.post(
+        "/decompose", response_model=DecompositionOut, summary="Query text -> attribute weights", responses=QUERY_ERRORS
+    )
     async def decompose(request: Request, body: DecomposeRequest) -> dict[str, Any]:
         dec = await _maybe_llm(request, [body.backend], lambda: service.decompose(body.query, body.backend))
         out: dict[str, Any] = dec.to_json()
@@ -753,24 +827,27 @@ def build_app(
     @r.post("/query", response_model=AnswerOut, summary="Rank a scene's objects for a query", responses=QUERY_ERRORS)
     async def query(request: Request, body: QueryRequest) -> dict[str, Any]:
         out: dict[str, Any] = await _maybe_llm(
-            request, [body.backend],
-            lambda: service.query(body.scene_id, body.query, top_k=body.top_k, backend=body.backend))
+            request,
+            [body.backend],
+            lambda: service.query(body.scene_id, body.query, top_k=body.top_k, backend=body.backend),
+        )
         return out
 
-    @r.post("/query/batch", response_model=BatchOut, summary="Several queries in one request",
-            responses=QUERY_ERRORS)
+    @r.post("/query/batch", response_model=BatchOut, summary="Several queries in one request", responses=QUERY_ERRORS)
     async def batch(request: Request, body: BatchRequest) -> dict[str, Any]:
         items = [q.model_dump() for q in body.queries]
-        out: dict[str, Any] = await _maybe_llm(request, [q.backend for q in body.queries],
-                                               lambda: service.batch(items))
+        out: dict[str, Any] = await _maybe_llm(request, [q.backend for q in body.queries], lambda: service.batch(items))
         return out
 
-    @r.post("/search", response_model=SearchOut, summary="Rank the objects of every scene together",
-            responses=QUERY_ERRORS)
+    @r.post(
+        "/search", response_model=SearchOut, summary="Rank the objects of every scene together", responses=QUERY_ERRORS
+    )
     async def search(request: Request, body: SearchRequest) -> dict[str, Any]:
         out: dict[str, Any] = await _maybe_llm(
-            request, [body.backend],
-            lambda: service.search(body.query, top_k=body.top_k, scene_ids=body.scene_ids, backend=body.backend))
+            request,
+            [body.backend],
+            lambda: service.search(body.query, top_k=body.top_k, scene_ids=body.scene_ids, backend=body.backend),
+        )
         return out
 
     app.include_router(r, prefix=API)
@@ -782,8 +859,10 @@ def build_app(
 
             doc = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
             doc.setdefault("components", {}).setdefault("securitySchemes", {})["bearer"] = {
-                "type": "http", "scheme": "bearer",
-                "description": "The token of frame serve --token (FRAME_SERVICE_TOKEN); none when it has none."}
+                "type": "http",
+                "scheme": "bearer",
+                "description": "The token of frame serve --token (FRAME_SERVICE_TOKEN); none when it has none.",
+            }
             doc["security"] = [{"bearer": []}, {}]  # required only when the service has a token
             app.openapi_schema = doc
         return app.openapi_schema
@@ -794,13 +873,22 @@ def build_app(
 
 #: (method, path) of every API endpoint, for the root document.
 ENDPOINTS = [
-    ("GET", f"{API}/health"), ("GET", f"{API}/vocabulary"), ("GET", f"{API}/scenes"),
-    ("POST", f"{API}/scenes"), ("GET", f"{API}/scenes/{{scene_id}}"), ("PUT", f"{API}/scenes/{{scene_id}}"),
-    ("DELETE", f"{API}/scenes/{{scene_id}}"), ("GET", f"{API}/scenes/{{scene_id}}/objects"),
-    ("POST", f"{API}/scenes/{{scene_id}}/objects"), ("PUT", f"{API}/scenes/{{scene_id}}/objects/{{object_id}}"),
+    ("GET", f"{API}/health"),
+    ("GET", f"{API}/vocabulary"),
+    ("GET", f"{API}/scenes"),
+    ("POST", f"{API}/scenes"),
+    ("GET", f"{API}/scenes/{{scene_id}}"),
+    ("PUT", f"{API}/scenes/{{scene_id}}"),
+    ("DELETE", f"{API}/scenes/{{scene_id}}"),
+    ("GET", f"{API}/scenes/{{scene_id}}/objects"),
+    ("POST", f"{API}/scenes/{{scene_id}}/objects"),
+    ("PUT", f"{API}/scenes/{{scene_id}}/objects/{{object_id}}"),
     ("DELETE", f"{API}/scenes/{{scene_id}}/objects/{{object_id}}"),
-    ("POST", f"{API}/scenes/{{scene_id}}/objects/remove"), ("POST", f"{API}/decompose"), ("POST", f"{API}/query"),
-    ("POST", f"{API}/query/batch"), ("POST", f"{API}/search"),
+    ("POST", f"{API}/scenes/{{scene_id}}/objects/remove"),
+    ("POST", f"{API}/decompose"),
+    ("POST", f"{API}/query"),
+    ("POST", f"{API}/query/batch"),
+    ("POST", f"{API}/search"),
 ]
 
 
@@ -821,8 +909,15 @@ def create_app(
     See :class:`frame_retrieval.service.core.FrameService` for the arguments and errors; ``limits`` bound request
     bodies (default :meth:`InputLimits.from_env`); ``token``: the bearer token requests must carry.
     """
-    service = FrameService(memory_dir, probes_dir, decomposer, llm_config=llm_config, write_caches=write_caches,
-                           limits=service_limits, refresh_s=refresh_s)
+    service = FrameService(
+        memory_dir,
+        probes_dir,
+        decomposer,
+        llm_config=llm_config,
+        write_caches=write_caches,
+        limits=service_limits,
+        refresh_s=refresh_s,
+    )
     return build_app(service, limits, token=token)
 
 
