@@ -627,37 +627,9 @@ def _client(request: Request) -> str:
     return request.client.host if request.client else "unknown"
 
 
-def build_app(
-    service: FrameService,
-    limits: InputLimits | None = None,
-    *,
-    token: str | None = None,
-) -> FastAPI:
-    """The FastAPI app serving ``service`` (kept in ``app.state.service``).
-
-    Args:
-        service: the engine (its :class:`ServiceLimits` bound batches, writes and LLM use).
-        limits: request body limits (default :meth:`InputLimits.from_env`); kept in ``app.state.input_limits``.
-        token: the bearer token every API request must carry (None: no token); kept in ``app.state.token``.
-    """
-    from frame_retrieval import __version__
-
-    app = FrameApp(
-        title="FRAME retrieval service",
-        version=__version__,
-        description=(
-            "Rank the objects of a scene memory for a natural-language query with FRAME "
-            "(factored retrieval via attribute readouts): score(o, q) = Σ_a w_a s_a(o) / Σ_a w_a. "
-            "Write scenes and objects (one transaction each); query one scene, a batch, or every scene. "
-            "With a token set, send 'Authorization: Bearer TOKEN' (here: the Authorize button)."
-        ),
-        docs_url=None,
-        redoc_url=None,
-        default_response_class=ORJSONResponse,
-    )
-    app.state.service = service
-    app.state.input_limits = limits or InputLimits.from_env()
-    app.state.token = token or None
+def _add_layers(app: FrameApp) -> None:
+    """Put the ASGI layers in front of FastAPI: :class:`BodyGuard` as FastAPI middleware (with the larger body limits
+    of writes and batches), ``TokenGuard(FastQuery(...))`` as the app's front; each reads ``app.state`` per request."""
 
     def write_cap(path: str) -> int | None:
         lim: ServiceLimits = app.state.service.limits
@@ -672,7 +644,11 @@ def build_app(
         FastQuery(app._fastapi, service=lambda: app.state.service, limits=lambda: app.state.input_limits),
         token=lambda: app.state.token,
     )
-    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+
+def _add_error_handlers(app: FastAPI) -> None:
+    """Answer a :class:`ServiceError` with its status and body (429: with ``Retry-After``), and FastAPI's own 404 and
+    405 with a ``detail`` that points to ``GET /`` and ``/docs``."""
 
     @app.exception_handler(ServiceError)
     async def _service_error(request: Request, exc: ServiceError) -> JSONResponse:
@@ -691,7 +667,11 @@ def build_app(
             detail = f"{where} is not allowed (the path exists with other methods). GET / lists the endpoints, /docs documents them."
         return ORJSONResponse(status_code=exc.status_code, content={"detail": detail}, headers=exc.headers)
 
-    # pages ---------------------------------------------------------------------------------------------------
+
+def _add_pages(app: FastAPI) -> None:
+    """Add the pages outside the schema: ``/`` (the endpoint list), ``/docs`` (Swagger UI from the package's static
+    files) and ``/ui`` (the web page)."""
+
     @app.get("/", include_in_schema=False)
     def root() -> dict[str, Any]:
         return {
@@ -716,8 +696,9 @@ def build_app(
     def page() -> FileResponse:
         return FileResponse(STATIC / "index.html", media_type="text/html")
 
-    # the API -------------------------------------------------------------------------------------------------
-    r = APIRouter()
+
+def _read_routes(r: APIRouter, service: FrameService) -> None:
+    """Add the read endpoints to ``r``: health, vocabulary, the scene list, one scene, a scene's objects."""
 
     @r.get("/health", response_model=HealthOut, summary="Status and what is loaded", responses=READ_ERRORS)
     def health() -> dict[str, Any]:
@@ -753,6 +734,10 @@ def build_app(
     )
     def objects(scene_id: str) -> dict[str, Any]:
         return service.objects(scene_id)
+
+
+def _write_routes(r: APIRouter, service: FrameService) -> None:
+    """Add the write endpoints to ``r``: create, replace and delete a scene; add, update and remove objects."""
 
     @r.post(
         "/scenes",
@@ -809,24 +794,31 @@ def build_app(
     def remove_objects(scene_id: str, body: RemoveObjectsIn) -> dict[str, Any]:
         return service.remove_objects(scene_id, body.object_ids)
 
-    async def _maybe_llm(request: Request, backends: list[str | None], fn: Callable[[], Any]) -> Any:
-        cost = sum(1 for b in backends if service.uses_llm(b))
-        if cost:
-            service.check_rate(_client(request), cost)
-            return await run_in_threadpool(fn)  # a network call: off the event loop
-        return fn()
+
+async def _maybe_llm(service: FrameService, request: Request, backends: list[str | None], fn: Callable[[], Any]) -> Any:
+    """``fn()``; when any of ``backends`` uses the LLM: after the client's rate check, in the threadpool."""
+    cost = sum(1 for b in backends if service.uses_llm(b))
+    if cost:
+        service.check_rate(_client(request), cost)
+        return await run_in_threadpool(fn)  # a network call: off the event loop
+    return fn()
+
+
+def _query_routes(r: APIRouter, service: FrameService) -> None:
+    """Add the query endpoints to ``r``: decompose, query, batch, search (LLM-backed ones rate-limited per client)."""
 
     @r.post(
         "/decompose", response_model=DecompositionOut, summary="Query text -> attribute weights", responses=QUERY_ERRORS
     )
     async def decompose(request: Request, body: DecomposeRequest) -> dict[str, Any]:
-        dec = await _maybe_llm(request, [body.backend], lambda: service.decompose(body.query, body.backend))
+        dec = await _maybe_llm(service, request, [body.backend], lambda: service.decompose(body.query, body.backend))
         out: dict[str, Any] = dec.to_json()
         return out
 
     @r.post("/query", response_model=AnswerOut, summary="Rank a scene's objects for a query", responses=QUERY_ERRORS)
     async def query(request: Request, body: QueryRequest) -> dict[str, Any]:
         out: dict[str, Any] = await _maybe_llm(
+            service,
             request,
             [body.backend],
             lambda: service.query(body.scene_id, body.query, top_k=body.top_k, backend=body.backend),
@@ -836,7 +828,9 @@ def build_app(
     @r.post("/query/batch", response_model=BatchOut, summary="Several queries in one request", responses=QUERY_ERRORS)
     async def batch(request: Request, body: BatchRequest) -> dict[str, Any]:
         items = [q.model_dump() for q in body.queries]
-        out: dict[str, Any] = await _maybe_llm(request, [q.backend for q in body.queries], lambda: service.batch(items))
+        out: dict[str, Any] = await _maybe_llm(
+            service, request, [q.backend for q in body.queries], lambda: service.batch(items)
+        )
         return out
 
     @r.post(
@@ -844,14 +838,16 @@ def build_app(
     )
     async def search(request: Request, body: SearchRequest) -> dict[str, Any]:
         out: dict[str, Any] = await _maybe_llm(
+            service,
             request,
             [body.backend],
             lambda: service.search(body.query, top_k=body.top_k, scene_ids=body.scene_ids, backend=body.backend),
         )
         return out
 
-    app.include_router(r, prefix=API)
-    app.include_router(r, include_in_schema=False)  # the unversioned paths of the first release
+
+def _add_openapi(app: FastAPI) -> None:
+    """Make ``app.openapi()`` FastAPI's document (built once) plus the optional bearer-token security scheme."""
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
@@ -868,6 +864,50 @@ def build_app(
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
+
+
+def build_app(
+    service: FrameService,
+    limits: InputLimits | None = None,
+    *,
+    token: str | None = None,
+) -> FastAPI:
+    """The FastAPI app serving ``service`` (kept in ``app.state.service``).
+
+    Args:
+        service: the engine (its :class:`ServiceLimits` bound batches, writes and LLM use).
+        limits: request body limits (default :meth:`InputLimits.from_env`); kept in ``app.state.input_limits``.
+        token: the bearer token every API request must carry (None: no token); kept in ``app.state.token``.
+    """
+    from frame_retrieval import __version__
+
+    app = FrameApp(
+        title="FRAME retrieval service",
+        version=__version__,
+        description=(
+            "Rank the objects of a scene memory for a natural-language query with FRAME "
+            "(factored retrieval via attribute readouts): score(o, q) = Σ_a w_a s_a(o) / Σ_a w_a. "
+            "Write scenes and objects (one transaction each); query one scene, a batch, or every scene. "
+            "With a token set, send 'Authorization: Bearer TOKEN' (here: the Authorize button)."
+        ),
+        docs_url=None,
+        redoc_url=None,
+        default_response_class=ORJSONResponse,
+    )
+    app.state.service = service
+    app.state.input_limits = limits or InputLimits.from_env()
+    app.state.token = token or None
+    _add_layers(app)
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    _add_error_handlers(app)
+    _add_pages(app)
+    r = APIRouter()  # the API, in this order: reads, writes, queries
+    _read_routes(r, service)
+    _write_routes(r, service)
+    _query_routes(r, service)
+    app.include_router(r, prefix=API)
+    app.include_router(r, include_in_schema=False)  # the unversioned paths of the first release
+    _add_openapi(app)
     return app
 
 
