@@ -307,6 +307,73 @@ def test_serve_rejects_bad_options(env: dict[str, Any], monkeypatch: pytest.Monk
     assert r.exit_code == 2 and "Did you mean 'lexicon'" in r.output and not seen
 
 
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (
+            ["--log-level", "loud"],
+            "--log-level must be one of critical, error, warning, info, debug, trace; got 'loud'.",
+        ),
+        (["--workers", "0"], "--workers must be a positive integer; got 0."),
+        (["--refresh-s", "-1"], "--refresh-s must be >= 0 seconds; got -1."),
+        (["--max-batch", "0"], "--max-batch must be a positive integer; got 0."),
+        (["--llm-cache-entries", "-1"], "--llm-cache-entries must be an integer >= 0; got -1."),
+    ],
+    ids=["log level", "workers", "refresh", "max batch", "llm cache entries"],
+)
+def test_serve_names_the_bad_option(
+    env: dict[str, Any], monkeypatch: pytest.MonkeyPatch, extra: list[str], words: str
+) -> None:
+    r, seen = _run_serve(env, monkeypatch, *extra)
+    assert r.exit_code == 2 and not seen
+    assert f"Error: {words}" in r.output
+
+
+def test_serve_reports_a_bad_memory_and_an_address_in_use(
+    env: dict[str, Any], monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    import uvicorn
+    from typer.testing import CliRunner
+
+    r, seen = _run_serve(env, monkeypatch, "--memory", str(tmp_path / "none"))
+    assert r.exit_code == 2 and not seen, r.output
+    assert f"Error: '{tmp_path / 'none'}' is not a memory root" in r.output and "Point --memory at" in r.output
+
+    def in_use(self: Any, *a: Any, **k: Any) -> None:
+        raise OSError(98, "Address already in use")
+
+    monkeypatch.setattr(uvicorn.Server, "run", in_use)
+    args = ["serve", "--memory", str(env["root"] / "mem"), "--probes", str(env["root"] / "probes"), "--host", "::1"]
+    r = CliRunner().invoke(_cli_app(), [*args, "--port", "8123"])
+    assert r.exit_code == 2, r.output
+    assert "http://[::1]:8123  (web page at /ui, API docs at /docs)" in r.output
+    assert "Error: cannot listen on [::1]:8123: address already in use. Choose another --port or --host." in r.output
+
+
+def test_serve_hands_its_settings_to_worker_processes(env: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    import uvicorn
+
+    from frame_retrieval.service import server
+
+    monkeypatch.setenv(server.SETTINGS_ENV, "")  # restored after the test
+    ran: dict[str, Any] = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: ran.update(app=app, **kw))
+    options = ["--workers", "2", "--refresh-s", "0.5", "--max-batch", "7", "--token", " t0k ", "--llm-model", "m"]
+    r, seen = _run_serve(env, monkeypatch, *options, "--max-json-depth", "9")
+    assert r.exit_code == 0, r.output
+    assert not seen and ran["workers"] == 2 and ran["app"] == "frame_retrieval.service.server:worker_app"
+    assert "2 scene(s)" in r.output and "token required, 2 worker(s)" in r.output
+    settings = json.loads(os.environ[server.SETTINGS_ENV])
+    assert settings["memory"] == str(env["root"] / "mem") and settings["probes"] == str(env["root"] / "probes")
+    assert settings["backend"] == "lexicon" and settings["write_caches"] is False and settings["refresh_s"] == 0.5
+    assert settings["token"] == "t0k"
+    assert settings["llm_config"] == {"base_url": None, "model": "m", "timeout_s": 60.0}
+    assert settings["input_limits"]["max_json_depth"] == 9 and settings["service_limits"]["max_batch"] == 7
+    assert settings["service_limits"]["llm_cache_entries"] == 10_000
+
+
 def test_loopback_detection() -> None:
     from frame_retrieval.service import exposure_warning, is_loopback
 
