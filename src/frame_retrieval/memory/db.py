@@ -1381,59 +1381,70 @@ class DbStore:
         rows = dict(rows or {})
         add, update = list(add), list(update)
         drop = list(dict.fromkeys(remove))
-        n_upd = len(update)
         with self._write() as cur:
             version = self._bump(cur)
             scene = self._load_for_update(cur, scene_id)
             self._drop_arrays(cur, scene, drop_arrays)
             before = set(scene.arrays)
-            if drop:
-                scene.remove_objects(drop)
-            idx = [scene.index_of(n.object_id) for n in update]
-            if len(set(idx)) != len(idx):
-                raise ValueError(f"Scene {scene_id!r}: an object to update appears twice; give each object once.")
-            rows = _update_rows(scene, rows, idx, len(add))
-            for i, node in zip(idx, update, strict=True):
-                scene.objects[i] = node
-            start = scene.n_objects
-            if add:
-                scene.add_objects(add, {name: block[n_upd:] for name, block in rows.items()})
-            if caches:
-                info = dict(scene.meta.get(CACHE_META_KEY) or {})
-                info.update({k: {**dict(v), "object_ids": scene.object_ids} for k, v in caches.items()})
-                scene.meta = {**scene.meta, CACHE_META_KEY: info}
+            idx, rows, start = _change_in_ram(scene, drop, update, add, rows, caches)
             self._restamp(cur, scene, version)  # validates the whole scene before any object row is written
             doc, _, _, arrays = _prepare(scene, f"scene {scene_id!r} (saving to {self.location})")
-            ids = scene.object_ids
             if drop:
-                self._insert_rows(cur, "DELETE FROM score_rows WHERE scene_id = ? AND object_id = ?",
-                                  [(scene_id, oid) for oid in drop])
-                self._insert_rows(cur, "DELETE FROM objects WHERE scene_id = ? AND object_id = ?",
-                                  [(scene_id, oid) for oid in drop])
-                self._q(cur, "UPDATE objects SET row_index = -1 - row_index WHERE scene_id = ?", (scene_id,))
-                self._insert_rows(cur, "UPDATE objects SET row_index = ? WHERE scene_id = ? AND object_id = ?",
-                                  [(i, scene_id, oid) for i, oid in enumerate(ids[:start])])
-                self._q(cur, "DELETE FROM edges WHERE scene_id = ?", (scene_id,))
-                self._insert_rows(
-                    cur, "INSERT INTO edges (scene_id, position, subject, relation, object) VALUES (?, ?, ?, ?, ?)",
-                    [(scene_id, i, e.subject, e.relation, e.object) for i, e in enumerate(scene.edges)],
-                )
-            self._insert_rows(
-                cur,
-                "UPDATE objects SET asset_id = ?, category = ?, labels = ?, cx = ?, cy = ?, cz = ?, sx = ?, sy = ?, "
-                "sz = ?, room = ?, caption = ?, short_caption = ?, extra = ? WHERE scene_id = ? AND object_id = ?",
-                [
-                    (o["asset_id"], o["category"], _canon(o["labels"]), *map(float, o["center"]),
-                     *map(float, o["size"]), o["room"], o["caption"], o["short_caption"], _canon(o["extra"]),
-                     scene_id, o["object_id"])
-                    for o in (doc["objects"][i] for i in idx)
-                ],
-            )
+                self._remove_object_rows(cur, scene, drop, start)
+            self._update_object_rows(cur, scene_id, [doc["objects"][i] for i in idx])
             if add:
                 self._insert_objects(cur, scene_id, doc["objects"][start:], start)
-            self._write_changed_arrays(cur, scene, arrays, before, rows, [n.object_id for n in update], idx, start,
-                                       bool(drop or add))
+            self._write_changed_arrays(
+                cur, scene, arrays, before, rows, [n.object_id for n in update], idx, start, bool(drop or add)
+            )
         return scene
+
+    def _remove_object_rows(self, cur: Any, scene: Scene, drop: list[str], start: int) -> None:
+        """Delete the removed objects ``drop`` (with their score rows) of :meth:`change_objects`, renumber the rows
+        of the objects kept (the first ``start`` objects of ``scene``) and rewrite the scene's edges."""
+        scene_id, ids = scene.scene_id, scene.object_ids
+        self._insert_rows(
+            cur, "DELETE FROM score_rows WHERE scene_id = ? AND object_id = ?", [(scene_id, oid) for oid in drop]
+        )
+        self._insert_rows(
+            cur, "DELETE FROM objects WHERE scene_id = ? AND object_id = ?", [(scene_id, oid) for oid in drop]
+        )
+        self._q(cur, "UPDATE objects SET row_index = -1 - row_index WHERE scene_id = ?", (scene_id,))
+        self._insert_rows(
+            cur,
+            "UPDATE objects SET row_index = ? WHERE scene_id = ? AND object_id = ?",
+            [(i, scene_id, oid) for i, oid in enumerate(ids[:start])],
+        )
+        self._q(cur, "DELETE FROM edges WHERE scene_id = ?", (scene_id,))
+        self._insert_rows(
+            cur,
+            "INSERT INTO edges (scene_id, position, subject, relation, object) VALUES (?, ?, ?, ?, ?)",
+            [(scene_id, i, e.subject, e.relation, e.object) for i, e in enumerate(scene.edges)],
+        )
+
+    def _update_object_rows(self, cur: Any, scene_id: str, objects: list[dict[str, Any]]) -> None:
+        """Write the fields of the updated ``objects`` (object documents, by id) over their stored rows."""
+        self._insert_rows(
+            cur,
+            "UPDATE objects SET asset_id = ?, category = ?, labels = ?, cx = ?, cy = ?, cz = ?, sx = ?, sy = ?, "
+            "sz = ?, room = ?, caption = ?, short_caption = ?, extra = ? WHERE scene_id = ? AND object_id = ?",
+            [
+                (
+                    o["asset_id"],
+                    o["category"],
+                    _canon(o["labels"]),
+                    *map(float, o["center"]),
+                    *map(float, o["size"]),
+                    o["room"],
+                    o["caption"],
+                    o["short_caption"],
+                    _canon(o["extra"]),
+                    scene_id,
+                    o["object_id"],
+                )
+                for o in objects
+            ],
+        )
 
     def _drop_arrays(self, cur: Any, scene: Scene, names: Iterable[str]) -> None:
         """Remove the arrays ``names`` of ``scene`` (in RAM and stored), with their cache entry in the meta."""
@@ -1474,6 +1485,40 @@ class DbStore:
             elif reshaped or name in rows:
                 self._q(cur, "UPDATE arrays SET n_rows = ?, data = ? WHERE scene_id = ? AND name = ?",
                         (scene.n_objects, np.ascontiguousarray(arr, dtype="<f4").tobytes(), scene_id, name))
+
+
+def _change_in_ram(
+    scene: Scene,
+    drop: list[str],
+    update: list[ObjectNode],
+    add: list[ObjectNode],
+    rows: Mapping[str, Any],
+    caches: Mapping[str, Mapping[str, Any]] | None,
+) -> tuple[list[int], dict[str, np.ndarray], int]:
+    """Make the change of :meth:`DbStore.change_objects` to ``scene`` in RAM: remove the objects ``drop``, replace
+    the objects ``update`` (their rows from ``rows``), append ``add``, record ``caches`` in the meta. Return the
+    updated objects' row indexes, the row blocks as float32 and the row of the first added object.
+
+    Raises:
+        KeyError: an object to remove or update is not in the scene. ValueError / MemoryFormatError: a duplicate id,
+        a missing or mis-shaped row block.
+    """
+    if drop:
+        scene.remove_objects(drop)
+    idx = [scene.index_of(n.object_id) for n in update]
+    if len(set(idx)) != len(idx):
+        raise ValueError(f"Scene {scene.scene_id!r}: an object to update appears twice; give each object once.")
+    blocks = _update_rows(scene, rows, idx, len(add))
+    for i, node in zip(idx, update, strict=True):
+        scene.objects[i] = node
+    start = scene.n_objects
+    if add:
+        scene.add_objects(add, {name: block[len(update) :] for name, block in blocks.items()})
+    if caches:
+        info = dict(scene.meta.get(CACHE_META_KEY) or {})
+        info.update({k: {**dict(v), "object_ids": scene.object_ids} for k, v in caches.items()})
+        scene.meta = {**scene.meta, CACHE_META_KEY: info}
+    return idx, blocks, start
 
 
 def _update_rows(scene: Scene, rows: Mapping[str, Any], idx: list[int], n_add: int) -> dict[str, np.ndarray]:
