@@ -92,9 +92,10 @@ def serve(
     )
     _warn_exposure(host, token)
     llm_config: dict[str, Any] = {"base_url": llm_base_url, "model": llm_model, "timeout_s": llm_timeout}
-    app = _open_app(memory, probes, backend, llm_config, write_caches, token, refresh_s, limits, service_limits)
+    app, settings = _open_app(
+        memory, probes, backend, llm_config, write_caches, token, refresh_s, limits, service_limits
+    )
     _print_banner(app, host, port, backend=backend, token=token, workers=workers)
-    settings = _settings(memory, probes, backend, llm_config, write_caches, token, refresh_s, limits, service_limits)
     _run(app, settings, host=host, port=port, log_level=log_level, workers=workers)
 
 
@@ -165,13 +166,16 @@ def _open_app(
     refresh_s: float,
     limits: InputLimits,
     service_limits: ServiceLimits,
-) -> FastAPI:
-    """Open the memory and probes and return the app (:func:`create_app`); a bad memory, probe set or backend ends
-    the command, a missing dependency raises the install hint."""
+) -> tuple[FastAPI, dict[str, Any]]:
+    """Open the memory and probes and return the app (:func:`create_app`) and the JSON-ready settings from which
+    each worker process builds it; a bad memory, probe set or backend ends the command, a missing dependency raises
+    the install hint."""
+    from dataclasses import asdict
+
     from frame_retrieval.service import create_app
 
     try:
-        return create_app(
+        app = create_app(
             memory,
             probes,
             backend,
@@ -186,6 +190,18 @@ def _open_app(
         raise  # one install hint, exit code 1 (cli.main.FrameGroup)
     except (ValueError, FileNotFoundError, KeyError, ImportError) as e:
         fail(str(e.args[0]) if e.args else str(e))
+    settings = {
+        "memory": str(memory),
+        "probes": str(probes),
+        "backend": backend,
+        "llm_config": llm_config,
+        "write_caches": write_caches,
+        "token": token,
+        "refresh_s": refresh_s,
+        "input_limits": asdict(limits),
+        "service_limits": asdict(service_limits),
+    }
+    return app, settings
 
 
 def _shown_host(host: str) -> str:
@@ -204,33 +220,6 @@ def _print_banner(app: FastAPI, host: str, port: int, *, backend: str, token: st
         f"http://{_shown_host(host)}:{port}  (web page at /ui, API docs at /docs)",
         err=True,
     )
-
-
-def _settings(
-    memory: str,
-    probes: Path,
-    backend: str,
-    llm_config: dict[str, Any],
-    write_caches: bool,
-    token: str | None,
-    refresh_s: float,
-    limits: InputLimits,
-    service_limits: ServiceLimits,
-) -> dict[str, Any]:
-    """The JSON-ready settings from which each worker process builds the app (:func:`serve_settings`)."""
-    from dataclasses import asdict
-
-    return {
-        "memory": str(memory),
-        "probes": str(probes),
-        "backend": backend,
-        "llm_config": llm_config,
-        "write_caches": write_caches,
-        "token": token,
-        "refresh_s": refresh_s,
-        "input_limits": asdict(limits),
-        "service_limits": asdict(service_limits),
-    }
 
 
 def _run(app: FastAPI, settings: dict[str, Any], *, host: str, port: int, log_level: str, workers: int) -> None:
