@@ -506,6 +506,28 @@ class _Checker:
         return out
 
     def scene(self, doc: Any, where: str, seen_scenes: set[str]) -> tuple[Scene, list[list[float] | None]] | None:
+        """One scene document as a :class:`Scene` and its objects' ``visual`` lists (None each where not given).
+
+        Returns None when the document is not an object or has no usable ``scene_id``; problems go to :attr:`problems`.
+        """
+        sid, where = self._scene_id(doc, where, seen_scenes)
+        if not self.fields(doc, SCENE_FIELDS, SCENE_REQUIRED, where, "scene") and not isinstance(doc, dict):
+            return None
+        meta = doc.get("meta", {})
+        if not isinstance(meta, dict):
+            self.err(f"{where}.meta", f"must be a JSON object, got {type(meta).__name__}", "use {} or leave it out")
+            meta = {}
+        rooms = self._rooms(doc.get("rooms", []), where)
+        room_ids = {r.room_id for r in rooms}
+        objects, visuals, object_ids = self._objects(doc.get("objects", []), where, sid or "scene", room_ids)
+        edges = self._edges(doc.get("edges", []), where, object_ids)
+        if sid is None:
+            return None
+        scene_meta = {"source": SOURCE_NAME, "synthetic": False, **meta}
+        return Scene(sid, objects=objects, edges=edges, rooms=rooms, meta=scene_meta), visuals
+
+    def _scene_id(self, doc: Any, where: str, seen_scenes: set[str]) -> tuple[str | None, str]:
+        """(the scene's checked id or None, ``where`` with the id appended); records the id in ``seen_scenes``."""
         sid = None
         if isinstance(doc, dict) and "scene_id" in doc:
             sid = self.string(doc["scene_id"], f"{where}.scene_id")
@@ -517,16 +539,12 @@ class _Checker:
                 self.err(f"{where}.scene_id", f"duplicate scene id {sid!r}", "scene ids must be unique in an import")
             seen_scenes.add(sid)
             where = f"{where} (scene_id {sid!r})"
-        if not self.fields(doc, SCENE_FIELDS, SCENE_REQUIRED, where, "scene") and not isinstance(doc, dict):
-            return None
-        meta = doc.get("meta", {})
-        if not isinstance(meta, dict):
-            self.err(f"{where}.meta", f"must be a JSON object, got {type(meta).__name__}", "use {} or leave it out")
-            meta = {}
+        return sid, where
 
+    def _rooms(self, raw_rooms: Any, where: str) -> list[Room]:
+        """The scene's valid rooms (unique ids), in file order."""
         rooms: list[Room] = []
         room_ids: set[str] = set()
-        raw_rooms = doc.get("rooms", [])
         if not isinstance(raw_rooms, list):
             self.err(f"{where}.rooms", f"must be a list, got {type(raw_rooms).__name__}", "use [] or leave it out")
             raw_rooms = []
@@ -543,11 +561,15 @@ class _Checker:
                 continue
             room_ids.add(rid)
             rooms.append(Room(rid, rtype))
+        return rooms
 
+    def _objects(
+        self, raw_objects: Any, where: str, sid: str, room_ids: set[str]
+    ) -> tuple[list[ObjectNode], list[list[float] | None], set[str]]:
+        """(the valid objects, their ``visual`` lists, every object id seen, valid or not)."""
         objects: list[ObjectNode] = []
         visuals: list[list[float] | None] = []
         object_ids: set[str] = set()
-        raw_objects = doc.get("objects", [])
         if not isinstance(raw_objects, list):
             self.err(f"{where}.objects", f"must be a list of object dicts, got {type(raw_objects).__name__}",
                      'write "objects": [{"object_id": ..., "category": ..., "center": [x, y, z], "size": [x, y, z]}]')
@@ -558,13 +580,15 @@ class _Checker:
                      "split the scene, or raise the limit")
             raw_objects = []
         for j, o in enumerate(raw_objects):
-            node, vis = self.object(o, f"{where}.objects[{j}]", sid or "scene", room_ids, object_ids)
+            node, vis = self.object(o, f"{where}.objects[{j}]", sid, room_ids, object_ids)
             if node is not None:
                 objects.append(node)
                 visuals.append(vis)
+        return objects, visuals, object_ids
 
+    def _edges(self, raw_edges: Any, where: str, object_ids: set[str]) -> list[Edge]:
+        """The scene's valid edges (objects or ``[subject, relation, object]`` lists between known object ids)."""
         edges: list[Edge] = []
-        raw_edges = doc.get("edges", [])
         if not isinstance(raw_edges, list):
             self.err(f"{where}.edges", f"must be a list, got {type(raw_edges).__name__}", "use [] or leave it out")
             raw_edges = []
@@ -590,10 +614,7 @@ class _Checker:
                          "use object_ids of objects in the same scene (check the spelling)")
                 continue
             edges.append(Edge(subj, rel, obj))
-        if sid is None:
-            return None
-        scene_meta = {"source": SOURCE_NAME, "synthetic": False, **meta}
-        return Scene(sid, objects=objects, edges=edges, rooms=rooms, meta=scene_meta), visuals
+        return edges
 
     def object(
         self, o: Any, where: str, sid: str, room_ids: set[str], object_ids: set[str]
