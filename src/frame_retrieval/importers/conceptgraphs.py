@@ -33,7 +33,7 @@ from typing import Any, Literal
 import numpy as np
 
 from frame_retrieval.importers import _restricted_pickle
-from frame_retrieval.importers.plain_json import _SCENE_ID_RE, ImportReport, derive_labels, read_json_file, write_memory
+from frame_retrieval.importers.plain_json import _SCENE_ID_RE, ImportReport, derive_labels, read_json_file, write_import
 from frame_retrieval.limits import InputLimits
 from frame_retrieval.memory.model import ObjectNode, Scene
 
@@ -344,8 +344,7 @@ def import_conceptgraphs(
     limits = limits or InputLimits.from_env()
     caps = load_captions(captions_file, limits) if captions_file is not None else None
     scene, report = read_conceptgraphs(pkl, scene_id, caps, up_axis=up_axis, limits=limits)
-    meta = {"source": SOURCE_NAME, "synthetic": False}
-    return write_memory([scene], out, report, meta, text_encoder=text_encoder, force=force, append=append,
+    return write_import([scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
                         progress=progress)
 
 

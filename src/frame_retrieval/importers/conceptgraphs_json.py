@@ -35,7 +35,7 @@ from frame_retrieval.importers.plain_json import (
     _Checker,
     derive_labels,
     read_json_file,
-    write_memory,
+    write_import,
 )
 from frame_retrieval.limits import InputLimits
 from frame_retrieval.memory.model import Edge, ObjectNode, Scene
@@ -241,8 +241,7 @@ def import_conceptgraphs_json(
     :func:`frame_retrieval.importers.plain_json.write_memory` (``text_encoder``, ``force``, ``append``).
     """
     scene, report = read_conceptgraphs_json(path, scene_id, edges_file, up_axis, limits)
-    meta = {"source": SOURCE_NAME, "synthetic": False}
-    return write_memory([scene], out, report, meta, text_encoder=text_encoder, force=force, append=append,
+    return write_import([scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
                         progress=progress)
 
 

@@ -50,7 +50,7 @@ from frame_retrieval.importers.plain_json import (
     SceneGraphFormatError,
     read_json_file,
     read_text_file,
-    write_memory,
+    write_import,
 )
 from frame_retrieval.limits import InputLimits
 from frame_retrieval.memory.model import ObjectNode, Room, Scene
@@ -433,9 +433,8 @@ def import_hssd_hab(
 
     caps = load_captions(Path(captions_file)) if captions_file is not None else None
     scenes, report = read_hssd_hab(dataset, scene_ids, semantics, caps, skip_broken, limits)
-    meta = {"source": SOURCE_NAME, "synthetic": False, "dataset": Path(dataset).name}
-    return write_memory(scenes, out, report, meta, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress)
+    return write_import(scenes, out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
+                        progress=progress, dataset=Path(dataset).name)
 
 
 __all__ = [

@@ -331,6 +331,27 @@ def write_memory(
     return report
 
 
+def write_import(
+    scenes: Sequence[Scene],
+    out: str | Path,
+    report: ImportReport,
+    source: str,
+    *,
+    text_encoder: str | None = None,
+    force: bool = False,
+    append: bool = False,
+    progress: bool = False,
+    **meta: Any,
+) -> ImportReport:
+    """:func:`write_memory` with an importer's memory metadata: ``{"source": source, "synthetic": False, **meta}``.
+
+    The last step of every ``import_*`` function (``meta`` e.g. ``file=`` or ``dataset=``, the input's name).
+    """
+    memory_meta = {"source": source, "synthetic": False, **meta}
+    return write_memory(scenes, out, report, memory_meta, text_encoder=text_encoder, force=force, append=append,
+                        progress=progress)
+
+
 # ---------------------------------------------------------------------------------------------- reading + checks
 def _reject_constant(name: str) -> Any:
     raise ValueError(f"JSON constant {name} (NaN/Infinity are not allowed; use finite numbers)")
@@ -811,9 +832,8 @@ def import_scene_graphs(
     """
     scenes, n_explicit = read_scene_graphs(path, limits)
     report = ImportReport(source=SOURCE_NAME, explicit_labels=n_explicit)
-    meta = {"source": SOURCE_NAME, "synthetic": False, "file": Path(path).name}
-    return write_memory(scenes, out, report, meta, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress)
+    return write_import(scenes, out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
+                        progress=progress, file=Path(path).name)
 
 
 __all__ = [
@@ -823,5 +843,6 @@ __all__ = [
     "derive_labels",
     "import_scene_graphs",
     "read_scene_graphs",
+    "write_import",
     "write_memory",
 ]

@@ -40,7 +40,7 @@ from frame_retrieval.importers.plain_json import (
     derive_labels,
     read_json_file,
     read_text_file,
-    write_memory,
+    write_import,
 )
 from frame_retrieval.limits import InputLimits
 from frame_retrieval.memory.model import Edge, ObjectNode, Room, Scene
@@ -402,8 +402,7 @@ def import_spark_dsg(
     limits = limits or InputLimits.from_env()
     labels = load_label_map(labels_file, limits) if labels_file is not None else None
     scene, report = read_spark_dsg(path, labels, scene_id, limits)
-    meta = {"source": SOURCE_NAME, "synthetic": False}
-    return write_memory([scene], out, report, meta, text_encoder=text_encoder, force=force, append=append,
+    return write_import([scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
                         progress=progress)
 
 
