@@ -48,6 +48,7 @@ OBJECT_FIELDS: tuple[str, ...] = ("id", "object_tag", "object_caption", "bbox_ex
 OBJECT_REQUIRED: tuple[str, ...] = ("object_tag", "bbox_extent", "bbox_center")
 
 UpAxis = Literal["z", "y"]
+_Vec3 = tuple[float, float, float]
 
 
 def sibling_edge_file(path: str | Path) -> Path | None:
@@ -103,9 +104,26 @@ def read_conceptgraphs_json(
         raise ValueError(f"up_axis must be 'z' or 'y'; got {up_axis!r}.")
     limits = limits or InputLimits.from_env()
     fix = "pass the obj_json_<suffix>.json file ConceptGraphs writes (see docs/importers.md)"
-    doc = read_json_file(p, "ConceptGraphs object JSON", limits, fix=fix)
+    entries = _entries(p, read_json_file(p, "ConceptGraphs object JSON", limits, fix=fix), limits)
     c = _Checker(limits)
     report = ImportReport(source=SOURCE_NAME)
+    nodes, by_cg_id, other_fields, no_caption = _read_objects(entries, sid, up_axis, c)
+    if len({n.object_id for n in nodes}) != len(nodes):
+        c.err("keys", "two objects have the same key", "give every object its own key")
+    edges = _edges_of(p, edges_file, by_cg_id, {n.object_id for n in nodes}, c, limits, report)
+    if c.problems:
+        raise SceneGraphFormatError(str(p), c.problems)
+    if no_caption:
+        report.missing["object_caption"] = no_caption
+    if other_fields:
+        report.notes.append("fields not read: " + ", ".join(f"{k} x{v}" for k, v in sorted(other_fields.items())))
+    scene = Scene(sid, objects=nodes, edges=edges,
+                  meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": up_axis})
+    return scene, report
+
+
+def _entries(p: Path, doc: Any, limits: InputLimits) -> list[tuple[str, Any]]:
+    """(key, object) pairs of the export: its ``object_<n>`` keys, or ``object_1``, ... for a list."""
     if isinstance(doc, list):
         entries: list[tuple[str, Any]] = [(f"object_{i + 1}", e) for i, e in enumerate(doc)]
     elif isinstance(doc, dict):
@@ -119,43 +137,23 @@ def read_conceptgraphs_json(
                                              "at least one object"])
     if len(entries) > limits.max_elements:
         raise limits.refuse("max_elements", f"{p}: too many objects in one scene", len(entries))
+    return entries
+
+
+def _read_objects(
+    entries: list[tuple[str, Any]], sid: str, up_axis: UpAxis, c: _Checker
+) -> tuple[list[ObjectNode], dict[Any, str], Counter[str], int]:
+    """(the usable objects' nodes, object ``id`` -> key, counts of fields not read, objects without a caption)."""
     nodes: list[ObjectNode] = []
     by_cg_id: dict[Any, str] = {}
     other_fields: Counter[str] = Counter()
     no_caption = 0
     for key, obj in entries:
-        where = f"{key}"
-        if not isinstance(obj, dict):
-            c.err(where, f"must be a JSON object, got {type(obj).__name__}",
-                  f"write each object as {{...}} with the fields {list(OBJECT_REQUIRED)}")
+        checked = _check_object(key, obj, c, by_cg_id, other_fields)
+        if checked is None:
             continue
-        for f in OBJECT_REQUIRED:
-            if f not in obj:
-                c.err(where, f"missing required field {f!r}", f"every object needs {list(OBJECT_REQUIRED)}")
-        other_fields.update(k for k in obj if k not in OBJECT_FIELDS)
-        if any(f not in obj for f in OBJECT_REQUIRED):
-            continue
-        tag = _tag(obj["object_tag"])
-        if tag is None:
-            c.err(f"{where}.object_tag", f"must be a non-empty string (or a list of names), got {obj['object_tag']!r}",
-                  "give the object's class name")
-        center = c.vec3(obj["bbox_center"], f"{where}.bbox_center", size=False)
-        size = c.vec3(obj["bbox_extent"], f"{where}.bbox_extent", size=True)
-        cap = obj.get("object_caption")
-        if cap is not None and not isinstance(cap, str):
-            c.err(f"{where}.object_caption", f"must be a string or null, got {type(cap).__name__}",
-                  "write the caption as a JSON string")
-            cap = None
-        cg_id = obj.get("id")
-        if cg_id is not None and not (is_number(cg_id) or isinstance(cg_id, str)):
-            c.err(f"{where}.id", f"must be a number or a string, got {type(cg_id).__name__}", "give the object's number")
-            cg_id = None
-        if cg_id is not None and cg_id in by_cg_id:
-            c.err(f"{where}.id", f"{cg_id!r} is also the id of {by_cg_id[cg_id]!r}", "object ids must be unique")
-        if tag is None or center is None or size is None:
-            continue
+        tag, center, size, caption, cg_id = checked
         center, size = _axes(center, up_axis, size=False), _axes(size, up_axis, size=True)
-        caption = (cap or "").strip()
         no_caption += not caption
         extra: dict[str, Any] = {"conceptgraphs_key": key}
         if cg_id is not None:
@@ -167,26 +165,60 @@ def read_conceptgraphs_json(
         nodes.append(ObjectNode(object_id=key, asset_id=f"{sid}:{key}", category=tag,
                                 labels=derive_labels(tag, size, None, None, asset_id=key),
                                 center=center, size=size, caption=caption, short_caption=tag, extra=extra))
-    if len({n.object_id for n in nodes}) != len(nodes):
-        c.err("keys", "two objects have the same key", "give every object its own key")
-    edges: list[Edge] = []
+    return nodes, by_cg_id, other_fields, no_caption
+
+
+def _check_object(
+    key: str, obj: Any, c: _Checker, by_cg_id: Mapping[Any, str], other_fields: Counter[str]
+) -> tuple[str, _Vec3, _Vec3, str, Any] | None:
+    """(tag, centre, extent, caption, ``id`` or None) of one object as in the file, or None when it is unusable.
+
+    Problems go to ``c``; ``other_fields`` counts the fields outside :data:`OBJECT_FIELDS`.
+    """
+    where = f"{key}"
+    if not isinstance(obj, dict):
+        c.err(where, f"must be a JSON object, got {type(obj).__name__}",
+              f"write each object as {{...}} with the fields {list(OBJECT_REQUIRED)}")
+        return None
+    for f in OBJECT_REQUIRED:
+        if f not in obj:
+            c.err(where, f"missing required field {f!r}", f"every object needs {list(OBJECT_REQUIRED)}")
+    other_fields.update(k for k in obj if k not in OBJECT_FIELDS)
+    if any(f not in obj for f in OBJECT_REQUIRED):
+        return None
+    tag = _tag(obj["object_tag"])
+    if tag is None:
+        c.err(f"{where}.object_tag", f"must be a non-empty string (or a list of names), got {obj['object_tag']!r}",
+              "give the object's class name")
+    center = c.vec3(obj["bbox_center"], f"{where}.bbox_center", size=False)
+    size = c.vec3(obj["bbox_extent"], f"{where}.bbox_extent", size=True)
+    cap = obj.get("object_caption")
+    if cap is not None and not isinstance(cap, str):
+        c.err(f"{where}.object_caption", f"must be a string or null, got {type(cap).__name__}",
+              "write the caption as a JSON string")
+        cap = None
+    cg_id = obj.get("id")
+    if cg_id is not None and not (is_number(cg_id) or isinstance(cg_id, str)):
+        c.err(f"{where}.id", f"must be a number or a string, got {type(cg_id).__name__}", "give the object's number")
+        cg_id = None
+    if cg_id is not None and cg_id in by_cg_id:
+        c.err(f"{where}.id", f"{cg_id!r} is also the id of {by_cg_id[cg_id]!r}", "object ids must be unique")
+    if tag is None or center is None or size is None:
+        return None
+    return tag, center, size, (cap or "").strip(), cg_id
+
+
+def _edges_of(p: Path, edges_file: str | Path | None, by_cg_id: Mapping[Any, str], keys: set[str], c: _Checker,
+              limits: InputLimits, report: ImportReport) -> list[Edge]:
+    """The edges of ``edges_file``, else of the sibling edge file, else none (the report notes which)."""
     if edges_file is None:
         edges_file = sibling_edge_file(p)
         if edges_file is not None:
             report.notes.append(f"edges read from the sibling file {Path(edges_file).name}.")
     if edges_file is not None:
-        edges = _read_edges(Path(edges_file), by_cg_id, {n.object_id for n in nodes}, c, limits)
-    else:
-        report.notes.append("no edge file (edge_json_<suffix>.json beside the export, or --edges): no edges imported.")
-    if c.problems:
-        raise SceneGraphFormatError(str(p), c.problems)
-    if no_caption:
-        report.missing["object_caption"] = no_caption
-    if other_fields:
-        report.notes.append("fields not read: " + ", ".join(f"{k} x{v}" for k, v in sorted(other_fields.items())))
-    scene = Scene(sid, objects=nodes, edges=edges,
-                  meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": up_axis})
-    return scene, report
+        return _read_edges(Path(edges_file), by_cg_id, keys, c, limits)
+    report.notes.append("no edge file (edge_json_<suffix>.json beside the export, or --edges): no edges imported.")
+    return []
 
 
 def _read_edges(path: Path, by_cg_id: Mapping[Any, str], keys: set[str], c: _Checker,
