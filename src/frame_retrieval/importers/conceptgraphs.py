@@ -212,6 +212,45 @@ def read_conceptgraphs(
             "ignored non-data objects (saved run config) read as inert placeholders: "
             + ", ".join(f"{k} x{v}" for k, v in sorted(used.items()))
         )
+    raw_objects, class_names = _object_list(pkl, data, limits)
+    captions = dict(captions or {})
+    missing: Counter[str] = Counter()
+    skipped: Counter[str] = Counter()
+    nodes: list[ObjectNode] = []
+    clip: list[np.ndarray | None] = []
+    text_ft: list[np.ndarray | None] = []
+    for i, obj in enumerate(raw_objects):
+        read = _read_object(i, obj, scene_id, class_names, captions, up_axis, missing, skipped)
+        if read is not None:
+            nodes.append(read[0])
+            clip.append(read[1])
+            text_ft.append(read[2])
+    if not nodes:
+        why = ", ".join(f"{why}: {k}" for why, k in skipped.items()) or "the list is empty"
+        raise ValueError(
+            f"{pkl}: no object could be imported from the {len(raw_objects)} entries of 'objects' ({why}). Fix: "
+            "each object needs to be a dict with 'bbox_np' (8 box corners) or 'pcd_np' (points), [n, 3] numbers."
+        )
+    unused = sorted(set(captions) - {int(n.extra["conceptgraphs_index"]) for n in nodes})
+    if unused:
+        report.notes.append(f"{len(unused)} caption(s) name no imported object (indices {unused[:10]}).")
+    scene = Scene(
+        scene_id,
+        objects=nodes,
+        meta={"source": SOURCE_NAME, "synthetic": False, "file": Path(pkl).name, "up_axis": up_axis},
+    )
+    _add_feature_arrays(scene, clip, text_ft, report)
+    report.missing = dict(missing)
+    report.skipped = dict(skipped)
+    return scene, report
+
+
+def _object_list(pkl: str | Path, data: Any, limits: InputLimits) -> tuple[list[Any], list[Any] | None]:
+    """(``data["objects"]``, ``data["class_names"]`` when it is a list) of a loaded map; a bare list is the objects.
+
+    Raises:
+        ValueError: no ``objects`` list (the message says what the file holds), or more than ``max_elements``.
+    """
     if isinstance(data, dict):
         raw_objects = data.get("objects")
         class_names = data.get("class_names") if isinstance(data.get("class_names"), list) else None
@@ -230,79 +269,81 @@ def read_conceptgraphs(
         )
     if len(raw_objects) > limits.max_elements:
         raise limits.refuse("max_elements", f"{pkl}: 'objects' lists too many entries", len(raw_objects))
-    missing: Counter[str] = Counter()
-    skipped: Counter[str] = Counter()
-    captions = dict(captions or {})
-    nodes: list[ObjectNode] = []
-    clip: list[np.ndarray | None] = []
-    text_ft: list[np.ndarray | None] = []
-    for i, obj in enumerate(raw_objects):
-        if not isinstance(obj, Mapping):
-            skipped["not a dict"] += 1
-            continue
-        geometry = "bbox_np"
-        pts = _points(obj["bbox_np"], up_axis) if "bbox_np" in obj else None
+    return raw_objects, class_names
+
+
+def _read_object(
+    i: int,
+    obj: Any,
+    scene_id: str,
+    class_names: Sequence[Any] | None,
+    captions: Mapping[int, tuple[str, str]],
+    up_axis: UpAxis,
+    missing: Counter[str],
+    skipped: Counter[str],
+) -> tuple[ObjectNode, np.ndarray | None, np.ndarray | None] | None:
+    """(node, ``clip_ft`` ``[d]`` or None, ``text_ft`` ``[d]`` or None) of object ``i``, or None when it is skipped.
+
+    What it lacks is counted in ``missing``, why it is skipped in ``skipped``.
+    """
+    if not isinstance(obj, Mapping):
+        skipped["not a dict"] += 1
+        return None
+    geometry = "bbox_np"
+    pts = _points(obj["bbox_np"], up_axis) if "bbox_np" in obj else None
+    if pts is None:
+        missing["bbox_np"] += 1
+        geometry = "pcd_np"
+        pts = _points(obj["pcd_np"], up_axis) if "pcd_np" in obj else None
         if pts is None:
-            missing["bbox_np"] += 1
-            geometry = "pcd_np"
-            pts = _points(obj["pcd_np"], up_axis) if "pcd_np" in obj else None
-            if pts is None:
-                missing["pcd_np"] += 1
-                skipped["no usable bbox_np or pcd_np"] += 1
-                continue
-        center, size = box_from_points(pts)
-        category = majority_class(obj, class_names)
-        if category is None:
-            missing["class_name"] += 1
-            category = UNKNOWN_CATEGORY
-        oid = f"obj_{i}"
-        if i in captions:
-            caption, short = captions[i]
-        else:
-            caption, short = _first_text(obj, CAPTION_KEYS), _first_text(obj, TAG_KEYS)
-        vis = _vector(obj.get("clip_ft"))
-        if vis is None:
-            missing["clip_ft"] += 1
-        tft = _vector(obj.get("text_ft"))
-        if tft is None:
-            missing["text_ft"] += 1
-        extra: dict[str, Any] = {"conceptgraphs_index": i}
-        for key in ("num_detections", "n_points"):
-            v = obj.get(key)
-            if isinstance(v, int | np.integer) and not isinstance(v, bool):
-                extra[key] = int(v)
-        extra["geometry"] = geometry
-        nodes.append(
-            ObjectNode(
-                object_id=oid,
-                asset_id=f"{scene_id}:{oid}",
-                category=category,
-                labels=derive_labels(category, size, None, None, asset_id=oid),
-                center=center,
-                size=size,
-                caption=caption,
-                short_caption=short,
-                extra=extra,
-            )
-        )
-        clip.append(vis)
-        text_ft.append(tft)
-    if not nodes:
-        why = ", ".join(f"{why}: {k}" for why, k in skipped.items()) or "the list is empty"
-        raise ValueError(
-            f"{pkl}: no object could be imported from the {len(raw_objects)} entries of 'objects' ({why}). Fix: "
-            "each object needs to be a dict with 'bbox_np' (8 box corners) or 'pcd_np' (points), [n, 3] numbers."
-        )
-    unused = sorted(set(captions) - {int(n.extra["conceptgraphs_index"]) for n in nodes})
-    if unused:
-        report.notes.append(f"{len(unused)} caption(s) name no imported object (indices {unused[:10]}).")
-    scene = Scene(
-        scene_id,
-        objects=nodes,
-        meta={"source": SOURCE_NAME, "synthetic": False, "file": Path(pkl).name, "up_axis": up_axis},
+            missing["pcd_np"] += 1
+            skipped["no usable bbox_np or pcd_np"] += 1
+            return None
+    center, size = box_from_points(pts)
+    category = majority_class(obj, class_names)
+    if category is None:
+        missing["class_name"] += 1
+        category = UNKNOWN_CATEGORY
+    oid = f"obj_{i}"
+    if i in captions:
+        caption, short = captions[i]
+    else:
+        caption, short = _first_text(obj, CAPTION_KEYS), _first_text(obj, TAG_KEYS)
+    vis = _vector(obj.get("clip_ft"))
+    if vis is None:
+        missing["clip_ft"] += 1
+    tft = _vector(obj.get("text_ft"))
+    if tft is None:
+        missing["text_ft"] += 1
+    extra: dict[str, Any] = {"conceptgraphs_index": i}
+    for key in ("num_detections", "n_points"):
+        v = obj.get(key)
+        if isinstance(v, int | np.integer) and not isinstance(v, bool):
+            extra[key] = int(v)
+    extra["geometry"] = geometry
+    node = ObjectNode(
+        object_id=oid,
+        asset_id=f"{scene_id}:{oid}",
+        category=category,
+        labels=derive_labels(category, size, None, None, asset_id=oid),
+        center=center,
+        size=size,
+        caption=caption,
+        short_caption=short,
+        extra=extra,
     )
+    return node, vis, tft
+
+
+def _add_feature_arrays(
+    scene: Scene, clip: Sequence[np.ndarray | None], text_ft: Sequence[np.ndarray | None], report: ImportReport
+) -> None:
+    """Set ``"visual"`` / ``"clip_text"`` ``[n_objects, d]`` (float32) when every object has a vector of one length.
+
+    Otherwise the report notes why the array is not written.
+    """
     for name, vecs, key in (("visual", clip, "clip_ft"), ("clip_text", text_ft, "text_ft")):
-        if not nodes:
+        if not scene.objects:
             continue
         dims = {v.size for v in vecs if v is not None}
         if any(v is None for v in vecs) or len(dims) != 1:
@@ -311,9 +352,6 @@ def read_conceptgraphs(
             report.notes.append(f"no {name!r} array written: {why}.")
             continue
         scene.arrays[name] = np.stack([v for v in vecs if v is not None]).astype(np.float32)
-    report.missing = dict(missing)
-    report.skipped = dict(skipped)
-    return scene, report
 
 
 def import_conceptgraphs(
