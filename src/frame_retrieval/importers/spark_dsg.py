@@ -29,6 +29,7 @@ import logging
 import math
 from collections import Counter, defaultdict
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,8 @@ PLACE_TYPES = ("PlaceNodeAttributes", "Place2dNodeAttributes")
 #: The relation stored for an edge between two objects (Spark-DSG edges have no relation name).
 OBJECT_EDGE_RELATION = "connected"
 
+_SHAPE_FIX = ('a Spark-DSG export is {"nodes": [{"id", "layer", "attributes"}, ...], "edges": [{"source", '
+              '"target"}, ...]}; save the graph from Hydra / spark_dsg with a .json file name')
 _LABEL_FIX = ("write the label map as JSON {\"5\": \"chair\", ...}, a list [{\"label\": 5, \"name\": \"chair\"}, ...], "
               "a CSV with columns label,name (or id,name), or Hydra's label-space YAML with label_names "
               "(see docs/importers.md)")
@@ -155,14 +158,6 @@ def load_label_map(path: str | Path, limits: InputLimits | None = None) -> dict[
 
 
 # ---------------------------------------------------------------------------------------------- the graph
-def _layer(v: Any) -> int | None:
-    if isinstance(v, int) and not isinstance(v, bool):
-        return v
-    if isinstance(v, list) and v and isinstance(v[0], int) and not isinstance(v[0], bool):
-        return v[0]
-    return None
-
-
 def _finite3(v: Any) -> tuple[float, float, float] | None:
     if isinstance(v, list) and len(v) == 3 and all(is_number(x) for x in v):
         try:
@@ -243,66 +238,121 @@ def read_spark_dsg(
     p = Path(path)
     sid = check_scene_id(scene_id) if scene_id is not None else default_scene_id(p)
     limits = limits or InputLimits.from_env()
+    c = _Checker(limits)
+    graph = _read_graph(_load_graph(p, limits), c)
+    if not graph.objects and not c.problems:
+        c.err(p.name, f"has no object node (node types: {dict(graph.types)})",
+              "export a graph with an objects layer (ObjectNodeAttributes nodes); nothing would be queryable")
+    labels = dict(labels or {})
+    rooms = [Room(node_symbol(rid), UNKNOWN_CATEGORY) for rid, _ in graph.room_nodes]
+    nodes, unmapped, no_label, skipped = _object_nodes(graph, sid, labels)
+    kept = {int(o.extra["dsg_id"]) for o in nodes}
+    edges = [Edge(node_symbol(s), OBJECT_EDGE_RELATION, node_symbol(t)) for s, t in graph.edge_pairs
+             if s in kept and t in kept]
+    if c.problems:
+        raise SceneGraphFormatError(str(p), c.problems)
+    if not nodes:
+        why = ", ".join(f"{k} ({v})" for k, v in skipped.items())
+        raise SceneGraphFormatError(str(p), [f"none of its {len(graph.objects)} object nodes has a usable bounding box "
+                                             f"({why}). Fix: export the graph after Hydra has fitted object boxes"])
+    report = ImportReport(source=SOURCE_NAME)
+    report.skipped = dict(skipped)
+    missing: dict[str, int] = {"caption (Hydra objects carry no text)": len(nodes)}
+    if unmapped or no_label:
+        missing["label-map entry"] = sum(unmapped.values()) + no_label
+    report.missing = missing
+    _add_notes(report, graph, labels, unmapped, no_label, nodes, rooms, edges)
+    scene = Scene(sid, objects=nodes, edges=edges, rooms=rooms,
+                  meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": "z",
+                        "label_map": bool(labels)})
+    return scene, report
+
+
+def _load_graph(p: Path, limits: InputLimits) -> dict[str, Any]:
+    """The file's JSON object, refused unless it has a ``nodes`` list (and ``edges``, when given, a list).
+
+    Raises:
+        SceneGraphFormatError: not a Spark-DSG graph (what the file holds is named).
+        InputLimitError: more nodes and edges than ``limits.max_elements``.
+    """
     doc = read_json_file(p, "Spark-DSG file", limits,
                          fix="pass the JSON file written by Spark-DSG (DynamicSceneGraph.save(path) with a .json name)")
-    shape_fix = ('a Spark-DSG export is {"nodes": [{"id", "layer", "attributes"}, ...], "edges": [{"source", '
-                 '"target"}, ...]}; save the graph from Hydra / spark_dsg with a .json file name')
     if not isinstance(doc, dict) or not isinstance(doc.get("nodes"), list) or not isinstance(doc.get("edges", []), list):
         got = (f"a JSON {type(doc).__name__}" if not isinstance(doc, dict)
                else f"keys {sorted(doc)[:12]}" if "nodes" not in doc else "'nodes' or 'edges' that is not a list")
-        raise SceneGraphFormatError(str(p), [f"not a Spark-DSG graph (found {got}). Fix: {shape_fix}"])
+        raise SceneGraphFormatError(str(p), [f"not a Spark-DSG graph (found {got}). Fix: {_SHAPE_FIX}"])
     nodes_doc: list[Any] = doc["nodes"]
     if len(nodes_doc) + len(doc.get("edges", [])) > limits.max_elements:
         raise limits.refuse("max_elements", f"{p}: too many nodes and edges", len(nodes_doc) + len(doc.get("edges", [])))
-    c = _Checker(limits)
-    report = ImportReport(source=SOURCE_NAME)
-    kinds: dict[int, str] = {}
-    layer_of: dict[int, int | None] = {}
-    types: Counter[str] = Counter()
-    objects: list[tuple[int, dict[str, Any]]] = []
-    room_nodes: list[tuple[int, dict[str, Any]]] = []
-    for n, node in enumerate(nodes_doc):
+    return doc
+
+
+@dataclass
+class _Graph:
+    """The nodes and edges of a Spark-DSG file that the import uses (node ids are the 64-bit NodeSymbols).
+
+    Attributes:
+        kinds: node id -> its attributes' ``type`` (``""`` when absent).
+        types: node type -> nodes (``"(no type)"`` for ``""``), for the summary.
+        objects / room_nodes: (id, attributes) of the object / room nodes, in file order.
+        adj: node id -> its neighbours (edges either way).
+        edge_pairs: (source, target) of every valid edge, in file order.
+    """
+
+    kinds: dict[int, str] = field(default_factory=dict)
+    types: Counter[str] = field(default_factory=Counter)
+    objects: list[tuple[int, dict[str, Any]]] = field(default_factory=list)
+    room_nodes: list[tuple[int, dict[str, Any]]] = field(default_factory=list)
+    adj: dict[int, set[int]] = field(default_factory=lambda: defaultdict(set))
+    edge_pairs: list[tuple[int, int]] = field(default_factory=list)
+
+
+def _read_graph(doc: Mapping[str, Any], c: _Checker) -> _Graph:
+    """The :class:`_Graph` of a loaded file; malformed nodes and edges are problems in ``c`` (and left out)."""
+    g = _Graph()
+    for n, node in enumerate(doc["nodes"]):
         where = f"nodes[{n}]"
         if not isinstance(node, dict) or not isinstance(node.get("attributes"), dict):
-            c.err(where, "must be an object with 'id', 'layer' and 'attributes' (an object)", shape_fix)
+            c.err(where, "must be an object with 'id', 'layer' and 'attributes' (an object)", _SHAPE_FIX)
             continue
         nid = node.get("id")
         if not isinstance(nid, int) or isinstance(nid, bool) or not 0 <= nid < 2**64:
-            c.err(f"{where}.id", f"must be a 64-bit unsigned integer (a NodeSymbol), got {nid!r}", shape_fix)
+            c.err(f"{where}.id", f"must be a 64-bit unsigned integer (a NodeSymbol), got {nid!r}", _SHAPE_FIX)
             continue
-        if nid in kinds:
+        if nid in g.kinds:
             c.err(f"{where}.id", f"{nid} ({node_symbol(nid)}) appears twice", "every node id must be unique")
             continue
         attrs = node["attributes"]
         kind = str(attrs.get("type", ""))
-        kinds[nid], layer_of[nid] = kind, _layer(node.get("layer"))
-        types[kind or "(no type)"] += 1
+        g.kinds[nid] = kind
+        g.types[kind or "(no type)"] += 1
         if kind == OBJECT_TYPE:
-            objects.append((nid, attrs))
+            g.objects.append((nid, attrs))
         elif kind == ROOM_TYPE:
-            room_nodes.append((nid, attrs))
-    adj: dict[int, set[int]] = defaultdict(set)
-    edge_pairs: list[tuple[int, int]] = []
+            g.room_nodes.append((nid, attrs))
     for n, e in enumerate(doc.get("edges", [])):
         s, t = (e.get("source"), e.get("target")) if isinstance(e, dict) else (None, None)
-        if not (isinstance(s, int) and isinstance(t, int)) or s not in kinds or t not in kinds:
+        if not (isinstance(s, int) and isinstance(t, int)) or s not in g.kinds or t not in g.kinds:
             c.err(f"edges[{n}]", f"must join two node ids of the file, got source {s!r} and target {t!r}",
                   "check that the file is complete (edges name nodes by their 'id')")
             continue
-        adj[s].add(t)
-        adj[t].add(s)
-        edge_pairs.append((s, t))
-    if not objects and not c.problems:
-        c.err(p.name, f"has no object node (node types: {dict(types)})",
-              "export a graph with an objects layer (ObjectNodeAttributes nodes); nothing would be queryable")
-    labels = dict(labels or {})
-    rooms = [Room(node_symbol(rid), UNKNOWN_CATEGORY) for rid, _ in room_nodes]
-    room_ids = {rid for rid, _ in room_nodes}
+        g.adj[s].add(t)
+        g.adj[t].add(s)
+        g.edge_pairs.append((s, t))
+    return g
+
+
+def _object_nodes(
+    g: _Graph, sid: str, labels: Mapping[int, str]
+) -> tuple[list[ObjectNode], Counter[int], int, Counter[str]]:
+    """(the object nodes with a usable box, semantic label -> objects the label map lacks, objects without an
+    integer label, why a box was unusable -> objects)."""
+    room_ids = {rid for rid, _ in g.room_nodes}
     nodes: list[ObjectNode] = []
     unmapped: Counter[int] = Counter()
     no_label = 0
     skipped: Counter[str] = Counter()
-    for nid, attrs in objects:
+    for nid, attrs in g.objects:
         key = node_symbol(nid)
         box = _box(attrs.get("bounding_box"))
         if isinstance(box, str):
@@ -319,7 +369,7 @@ def read_spark_dsg(
         category = name or UNKNOWN_CATEGORY
         obj_labels = (derive_labels(category, size, None, None, asset_id=key) if name
                       else _size_labels_only(size, key))
-        room = _room_of(nid, adj, kinds, room_ids)
+        room = _room_of(nid, g.adj, g.kinds, room_ids)
         extra: dict[str, Any] = {"dsg_id": nid, "semantic_label": sem}
         if isinstance(attrs.get("name"), str) and attrs["name"]:
             extra["dsg_name"] = attrs["name"]
@@ -328,24 +378,16 @@ def read_spark_dsg(
         nodes.append(ObjectNode(object_id=key, asset_id=f"{sid}:{key}", category=category, labels=obj_labels,
                                 center=center, size=size, room=node_symbol(room) if room is not None else None,
                                 caption="", short_caption=name or "", extra=extra))
-    kept = {int(o.extra["dsg_id"]) for o in nodes}
-    edges = [Edge(node_symbol(s), OBJECT_EDGE_RELATION, node_symbol(t)) for s, t in edge_pairs
-             if s in kept and t in kept]
-    if c.problems:
-        raise SceneGraphFormatError(str(p), c.problems)
-    if not nodes:
-        why = ", ".join(f"{k} ({v})" for k, v in skipped.items())
-        raise SceneGraphFormatError(str(p), [f"none of its {len(objects)} object nodes has a usable bounding box "
-                                             f"({why}). Fix: export the graph after Hydra has fitted object boxes"])
+    return nodes, unmapped, no_label, skipped
+
+
+def _add_notes(report: ImportReport, g: _Graph, labels: Mapping[int, str], unmapped: Counter[int], no_label: int,
+               nodes: list[ObjectNode], rooms: list[Room], edges: list[Edge]) -> None:
+    """The summary's notes: label map, captions, node types and rooms, edges by the node types they join."""
     pair_kinds: Counter[str] = Counter()
-    for s, t in edge_pairs:
-        a, b = sorted((kinds[s] or "?", kinds[t] or "?"))
+    for s, t in g.edge_pairs:
+        a, b = sorted((g.kinds[s] or "?", g.kinds[t] or "?"))
         pair_kinds[f"{a.removesuffix('NodeAttributes')}-{b.removesuffix('NodeAttributes')}"] += 1
-    report.skipped = dict(skipped)
-    missing: dict[str, int] = {"caption (Hydra objects carry no text)": len(nodes)}
-    if unmapped or no_label:
-        missing["label-map entry"] = sum(unmapped.values()) + no_label
-    report.missing = missing
     if not labels:
         report.notes.append("no label map (--labels): every category is unknown, so only size labels are set and the "
                             "'text' array is not written. Pass --labels MAP (semantic label -> name).")
@@ -356,15 +398,11 @@ def read_spark_dsg(
         report.notes.append(f"{no_label} object(s) have no integer semantic_label.")
     report.notes.append(f"no captions: Hydra objects carry no text; the short caption is the label name"
                         f"{'' if labels else ' (none without a label map)'}, so the 'text' array encodes names only.")
-    report.notes.append(f"node types: {dict(types)}; {len(rooms)} room(s) with unknown room types; "
+    report.notes.append(f"node types: {dict(g.types)}; {len(rooms)} room(s) with unknown room types; "
                         f"{sum(1 for o in nodes if o.room)} of {len(nodes)} objects placed in a room.")
     report.notes.append(f"edges: {len(edges)} object-object kept as '{OBJECT_EDGE_RELATION}'; by node types "
                         + ", ".join(f"{k} {v}" for k, v in sorted(pair_kinds.items())) + " (others used for rooms only)."
                         if pair_kinds else "edges: the file has none.")
-    scene = Scene(sid, objects=nodes, edges=edges, rooms=rooms,
-                  meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": "z",
-                        "label_map": bool(labels)})
-    return scene, report
 
 
 def _room_of(nid: int, adj: Mapping[int, set[int]], kinds: Mapping[int, str], room_ids: set[int]) -> int | None:
