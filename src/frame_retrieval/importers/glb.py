@@ -183,48 +183,14 @@ def read_glb(path: str | Path, limits: InputLimits | None = None) -> GlbInfo:
         raise _fail(p, f"is {size:,} bytes, over the limit of {limits.max_input_bytes:,} (FRAME_MAX_INPUT_BYTES)",
                     "raise the limit with --max-input-bytes N if the asset is genuine")
     json_chunk, bin_chunk = _read_chunks(p, p.read_bytes())
-    try:
-        text = json_chunk.decode("utf-8").rstrip(" \x00")
-        check_json_depth(text, "the GLB's JSON chunk", limits)
-        gltf = json.loads(text)
-    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise _fail(p, f"its JSON chunk cannot be read ({type(exc).__name__}: {str(exc)[:120]})") from None
-    if not isinstance(gltf, dict):
-        raise _fail(p, "its JSON chunk is not a JSON object")
+    gltf = _parse_json_chunk(p, json_chunk, limits)
     meshes, nodes = gltf.get("meshes") or [], gltf.get("nodes") or []
     accessors, materials = gltf.get("accessors") or [], gltf.get("materials") or []
     if not all(isinstance(x, list) for x in (meshes, nodes, accessors, materials)):
         raise _fail(p, "meshes, nodes, accessors and materials must be lists")
-    # which meshes are drawn, with which transform
-    placements: list[tuple[int, np.ndarray]] = []
-    if nodes:
-        scenes = gltf.get("scenes") or []
-        sc = gltf.get("scene", 0)
-        if isinstance(scenes, list) and scenes and isinstance(sc, int) and 0 <= sc < len(scenes) \
-                and isinstance(scenes[sc], dict):
-            roots = [r for r in scenes[sc].get("nodes") or [] if isinstance(r, int)]
-        else:
-            children = {c for n in nodes if isinstance(n, dict) for c in n.get("children") or [] if isinstance(c, int)}
-            roots = [i for i in range(len(nodes)) if i not in children]
-        stack = [(r, np.eye(4), 0) for r in roots]
-        seen = 0
-        while stack:
-            i, parent, depth = stack.pop()
-            seen += 1
-            if not 0 <= i < len(nodes) or not isinstance(nodes[i], dict) or depth > limits.max_json_depth \
-                    or seen > limits.max_elements:
-                raise _fail(p, f"its node hierarchy is broken (node {i}: missing, not an object, or nested/repeated "
-                            "beyond the limits)")
-            m = parent @ _node_matrix(nodes[i])
-            mesh = nodes[i].get("mesh")
-            if isinstance(mesh, int):
-                placements.append((mesh, m))
-            stack.extend((c, m, depth + 1) for c in nodes[i].get("children") or [] if isinstance(c, int))
-    else:
-        placements = [(i, np.eye(4)) for i in range(len(meshes))]
+    placements = _placements(p, gltf, nodes, limits) if nodes else [(i, np.eye(4)) for i in range(len(meshes))]
     pts: list[np.ndarray] = []
     weights: dict[int, float] = {}
-    n_prims = 0
     for mi, m in placements:
         if not 0 <= mi < len(meshes) or not isinstance(meshes[mi], dict):
             raise _fail(p, f"a node draws mesh {mi}, which does not exist")
@@ -240,7 +206,6 @@ def read_glb(path: str | Path, limits: InputLimits | None = None) -> GlbInfo:
             if local.shape[0] == 0:
                 continue
             pts.append(local @ m[:3, :3].T + m[:3, 3])
-            n_prims += 1
             mat = prim.get("material")
             if isinstance(mat, int) and 0 <= mat < len(materials):
                 weights[mat] = weights.get(mat, 0.0) + float(max(int(acc.get("count", 0) or 0), 1))
@@ -252,7 +217,52 @@ def read_glb(path: str | Path, limits: InputLimits | None = None) -> GlbInfo:
     lo3, hi3 = allp.min(axis=0), allp.max(axis=0)
     mats = [_material(materials[i], weights[i]) for i in sorted(weights) if isinstance(materials[i], dict)]
     return GlbInfo((float(lo3[0]), float(lo3[1]), float(lo3[2])), (float(hi3[0]), float(hi3[1]), float(hi3[2])),
-                   mats, n_prims)
+                   mats, len(pts))
+
+
+def _parse_json_chunk(p: Path, json_chunk: bytes, limits: InputLimits) -> dict[str, Any]:
+    """The glTF document of the JSON chunk (UTF-8, trailing padding stripped, within the depth limit)."""
+    try:
+        text = json_chunk.decode("utf-8").rstrip(" \x00")
+        check_json_depth(text, "the GLB's JSON chunk", limits)
+        gltf = json.loads(text)
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise _fail(p, f"its JSON chunk cannot be read ({type(exc).__name__}: {str(exc)[:120]})") from None
+    if not isinstance(gltf, dict):
+        raise _fail(p, "its JSON chunk is not a JSON object")
+    return gltf
+
+
+def _placements(p: Path, gltf: dict[str, Any], nodes: list[Any], limits: InputLimits) -> list[tuple[int, np.ndarray]]:
+    """(mesh index, node-to-asset transform ``[4, 4]``) of every mesh the default scene's node hierarchy draws.
+
+    The roots are the default scene's nodes, else every node that is no other node's child; the walk is bounded by
+    ``limits.max_json_depth`` (nesting) and ``limits.max_elements`` (nodes visited).
+    """
+    placements: list[tuple[int, np.ndarray]] = []
+    scenes = gltf.get("scenes") or []
+    sc = gltf.get("scene", 0)
+    if isinstance(scenes, list) and scenes and isinstance(sc, int) and 0 <= sc < len(scenes) \
+            and isinstance(scenes[sc], dict):
+        roots = [r for r in scenes[sc].get("nodes") or [] if isinstance(r, int)]
+    else:
+        children = {c for n in nodes if isinstance(n, dict) for c in n.get("children") or [] if isinstance(c, int)}
+        roots = [i for i in range(len(nodes)) if i not in children]
+    stack = [(r, np.eye(4), 0) for r in roots]
+    seen = 0
+    while stack:
+        i, parent, depth = stack.pop()
+        seen += 1
+        if not 0 <= i < len(nodes) or not isinstance(nodes[i], dict) or depth > limits.max_json_depth \
+                or seen > limits.max_elements:
+            raise _fail(p, f"its node hierarchy is broken (node {i}: missing, not an object, or nested/repeated "
+                        "beyond the limits)")
+        m = parent @ _node_matrix(nodes[i])
+        mesh = nodes[i].get("mesh")
+        if isinstance(mesh, int):
+            placements.append((mesh, m))
+        stack.extend((c, m, depth + 1) for c in nodes[i].get("children") or [] if isinstance(c, int))
+    return placements
 
 
 def _material(m: dict[str, Any], weight: float) -> GlbMaterial:
