@@ -35,6 +35,7 @@ import logging
 import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -261,10 +262,36 @@ def read_hssd_hab(
         SceneGraphFormatError: every problem found (place, what, fix); nothing is returned then.
         ValueError / FileNotFoundError: no dataset folder, no scenes, an unknown scene id, an unreadable CSV.
     """
-    from frame_retrieval.importers.hssd_mini import lookup_caption, short_caption
-
     root = Path(dataset)
     limits = limits or InputLimits.from_env()
+    wanted = _wanted_scenes(root, scene_ids)
+    report = ImportReport(source=SOURCE_NAME)
+    sem = _semantics(root, semantics, limits, report)
+    run = _Import(root, index_object_configs(root), sem, dict(captions or {}), skip_broken, limits)
+    scenes = [scene for scene in (_read_scene(run, sid) for sid in wanted) if scene is not None]
+    if run.problems:
+        raise SceneGraphFormatError(str(root), run.problems)
+    if not scenes:
+        raise SceneGraphFormatError(str(root), ["no object could be imported from any scene. Fix: check objects/"])
+    report.skipped = dict(run.skipped)
+    if run.caption_how["missing"]:
+        run.missing["caption"] = run.caption_how["missing"]
+    report.missing = {k: v for k, v in run.missing.items() if v}
+    if run.caption_how["part_base"]:
+        report.notes.append(f"{run.caption_how['part_base']} part object(s) took their base asset's caption.")
+    if not run.captions:
+        report.notes.append("no --captions file: objects have no caption, so no 'text' array is written.")
+    report.notes.append("edges: none (HSSD-hab scene instances hold no relations).")
+    return scenes, report
+
+
+def _wanted_scenes(root: Path, scene_ids: Sequence[str] | None) -> list[str]:
+    """The scene ids to read: ``scene_ids`` (each checked against ``scenes/``), else every scene of the dataset.
+
+    Raises:
+        FileNotFoundError: no dataset folder.
+        ValueError: no scene file, an unknown scene id (the closest one is offered), an unsafe scene file name.
+    """
     if not root.is_dir():
         raise FileNotFoundError(f"--dataset {root}: no such folder. Fix: pass the hssd-hab dataset folder (it holds "
                                 "scenes/, objects/ and semantics/).")
@@ -284,131 +311,184 @@ def read_hssd_hab(
     for s in wanted:
         if not _SCENE_ID_RE.match(s):
             raise ValueError(f"scene file name {s!r} is not a safe scene id (letters, digits, '_', '-', '.'); rename it.")
+    return wanted
+
+
+def _semantics(root: Path, semantics: str | Path | None, limits: InputLimits,
+               report: ImportReport) -> dict[str, dict[str, Any]]:
+    """The semantics CSV (:func:`load_semantics`): ``semantics``, else ``root/semantics/objects.csv`` when present,
+    else none (every category unknown; the report notes it)."""
     sem_path = Path(semantics) if semantics is not None else root / "semantics" / "objects.csv"
-    report = ImportReport(source=SOURCE_NAME)
     if semantics is not None or sem_path.is_file():
-        sem = load_semantics(sem_path, limits)
-    else:
-        sem = {}
-        report.notes.append(f"no semantics CSV ({sem_path} absent, no --semantics): every category is unknown.")
-    configs = index_object_configs(root)
-    captions = dict(captions or {})
-    problems: list[str] = []
-    skipped: Counter[str] = Counter()
-    missing: Counter[str] = Counter()
-    cache: dict[str, _Asset | str] = {}
-    caption_how: Counter[str] = Counter()
-    scenes: list[Scene] = []
-    for sid in wanted:
-        spath = root / "scenes" / f"{sid}{SCENE_SUFFIX}"
-        doc = read_json_file(spath, "scene instance", limits, fix="restore the scene instance file from the dataset")
-        if not isinstance(doc, dict) or not isinstance(doc.get("object_instances", []), list):
-            problems.append(f"{spath.name}: not a scene instance (a JSON object with an 'object_instances' list). "
+        return load_semantics(sem_path, limits)
+    report.notes.append(f"no semantics CSV ({sem_path} absent, no --semantics): every category is unknown.")
+    return {}
+
+
+@dataclass
+class _Import:
+    """What the scenes of one import share: the inputs, the asset cache, and the problems and counts so far.
+
+    Attributes:
+        configs: template name -> its object config (:func:`index_object_configs`).
+        sem: asset id -> semantics row (:func:`load_semantics`).
+        captions: asset key -> caption.
+        problems: every problem found (place, what, fix); the import is refused when any.
+        skipped / missing: reason -> objects skipped; field -> objects that lacked it.
+        caption_how: how each object's caption was found (``lookup_caption``'s second value) -> objects.
+        cache: template -> its :class:`_Asset`, or why it cannot be read.
+    """
+
+    root: Path
+    configs: Mapping[str, Path]
+    sem: Mapping[str, dict[str, Any]]
+    captions: Mapping[str, str]
+    skip_broken: bool
+    limits: InputLimits
+    problems: list[str] = field(default_factory=list)
+    skipped: Counter[str] = field(default_factory=Counter)
+    missing: Counter[str] = field(default_factory=Counter)
+    caption_how: Counter[str] = field(default_factory=Counter)
+    cache: dict[str, _Asset | str] = field(default_factory=dict)
+
+    def asset(self, template: str) -> _Asset | str:
+        """The asset of ``template`` (read once per import), or why it cannot be read."""
+        if template not in self.cache:
+            self.cache[template] = _load_asset(template, self.configs, self.limits)
+        return self.cache[template]
+
+
+def _read_scene(run: _Import, sid: str) -> Scene | None:
+    """Scene ``sid`` with the objects that could be imported, or None (its problems are then in ``run``)."""
+    spath = run.root / "scenes" / f"{sid}{SCENE_SUFFIX}"
+    doc = read_json_file(spath, "scene instance", run.limits, fix="restore the scene instance file from the dataset")
+    if not isinstance(doc, dict) or not isinstance(doc.get("object_instances", []), list):
+        run.problems.append(f"{spath.name}: not a scene instance (a JSON object with an 'object_instances' list). "
                             "Fix: restore the file from the dataset")
-            continue
-        insts = doc.get("object_instances", [])
-        if len(insts) > limits.max_elements:
-            raise limits.refuse("max_elements", f"{spath}: too many object instances", len(insts))
-        n_art = len(doc.get("articulated_object_instances") or [])
-        if n_art:
-            skipped["articulated object instance (URDF, not read)"] += n_art
-        sem_cfg = root / "semantics" / "scenes" / f"{sid}{SEMANTIC_SUFFIX}"
-        regions = _regions(sem_cfg, limits) if sem_cfg.is_file() else []
-        nodes: list[ObjectNode] = []
-        for i, inst in enumerate(insts):
-            where = f"{spath.name}: object_instances[{i}]"
-            if not isinstance(inst, dict) or not isinstance(inst.get("template_name"), str) \
-                    or not inst["template_name"].strip():
-                problems.append(f"{where}: needs a 'template_name' (the asset's name). Fix: restore the scene file")
-                continue
-            template = _template_key(inst["template_name"].strip())
-            t = _vec(inst.get("translation", [0, 0, 0]), 3)
-            q = _vec(inst.get("rotation", [1, 0, 0, 0]), 4)
-            nus = _vec(inst.get("non_uniform_scale", [1, 1, 1]), 3)
-            us = inst.get("uniform_scale", 1.0)
-            bad = [k for k, v in (("translation", t), ("rotation", q), ("non_uniform_scale", nus)) if v is None]
-            if not is_number(us) or not math.isfinite(float(us)) or float(us) <= 0:
-                bad.append("uniform_scale")
-            if q is not None and not any(q):
-                bad.append("rotation")
-            if bad or t is None or q is None or nus is None:
-                problems.append(f"{where} ({template}): {', '.join(bad)} must be finite numbers (translation [x, y, z], "
-                                "rotation [w, x, y, z] not all zero, positive scales). Fix: correct the scene file")
-                continue
-            if template not in cache:
-                cache[template] = _load_asset(template, configs, limits)
-            asset = cache[template]
-            if isinstance(asset, str):
-                if skip_broken:
-                    skipped["asset not readable (config or GLB)"] += 1
-                else:
-                    problems.append(f"{where} ({template}): {asset}")
-                continue
-            scale = np.asarray(nus) * float(us)
-            corners = box_corners(asset.lo, asset.hi) * scale
-            world = corners @ _quat_wxyz(q).T + np.asarray(t)
-            lo, hi = world.min(axis=0), world.max(axis=0)
-            c_h = (lo + hi) / 2.0
-            center = (float(c_h[0]), float(-c_h[2]), float(c_h[1]))
-            e = hi - lo
-            size = (float(e[0]), float(e[2]), float(e[1]))
-            own = (asset.hi - asset.lo) * scale  # upright, unrotated extent: (x, y up, z)
-            row = sem.get(template) or sem.get(template.split("_part_")[0])
-            category = (row or {}).get("main_category") or UNKNOWN_CATEGORY
-            if row is None:
-                missing["semantics row"] += 1
-            elif not row.get("main_category"):
-                missing["main_category"] += 1
-            parts = tuple(attr_rules.MaterialPart(m.name, roughness=m.roughness, metallic=m.metallic,
-                                                  weight=m.weight) for m in asset.info.materials if m.name)
-            if not parts:
-                missing["named materials"] += 1
-            meta = attr_rules.AssetMeta(
-                asset_id=template, category=category, dims=(float(own[0]), float(own[2]), float(own[1])),
-                materials=parts, articulatable=(row or {}).get("articulatable"),
-                super_category=(row or {}).get("super_category") or None)
-            labels = attr_rules.label_asset(meta)
-            if category == UNKNOWN_CATEGORY:
-                labels = {a: v for a, v in labels.items() if FAMILY_OF[a] not in ("fine_category", "super_category")}
-            caption, how = lookup_caption(template, captions) if captions else ("", "missing")
-            caption_how[how] += 1
-            room = next((r.room_id for r, poly, lo_y, hi_y in regions
-                         if lo_y - 0.5 <= c_h[1] <= hi_y and _inside(poly, float(c_h[0]), float(c_h[2]))), None)
-            extra: dict[str, Any] = {
-                "template_name": template, "glb": asset.glb.name,
-                "materials": [m.name for m in asset.info.materials if m.name],
-                "pbr": [{"name": m.name, "metallic": m.metallic, "roughness": m.roughness,
-                         "base_color": list(m.base_color)} for m in asset.info.materials],
-            }
-            if row is not None and row.get("name"):
-                extra["product_name"] = row["name"]
-            if row is not None and row.get("super_category"):
-                extra["super_category"] = row["super_category"]
-            nodes.append(ObjectNode(object_id=f"{template}@{i}", asset_id=template, category=category,
-                                    labels=labels, center=center, size=size, room=room, caption=caption,
-                                    short_caption=short_caption(caption) if caption else "", extra=extra))
-        if nodes:
-            used = {o.room for o in nodes if o.room}
-            scenes.append(Scene(sid, objects=nodes, rooms=[r for r, *_ in regions if r.room_id in used],
-                                meta={"source": SOURCE_NAME, "synthetic": False, "file": spath.name,
-                                      "up_axis": "z (from Habitat's y up)"}))
-        elif not problems:
-            problems.append(f"{spath.name}: no object could be imported ({len(insts)} object instances). "
+        return None
+    insts = doc.get("object_instances", [])
+    if len(insts) > run.limits.max_elements:
+        raise run.limits.refuse("max_elements", f"{spath}: too many object instances", len(insts))
+    n_art = len(doc.get("articulated_object_instances") or [])
+    if n_art:
+        run.skipped["articulated object instance (URDF, not read)"] += n_art
+    sem_cfg = run.root / "semantics" / "scenes" / f"{sid}{SEMANTIC_SUFFIX}"
+    regions = _regions(sem_cfg, run.limits) if sem_cfg.is_file() else []
+    nodes: list[ObjectNode] = []
+    for i, inst in enumerate(insts):
+        node = _read_instance(run, i, inst, f"{spath.name}: object_instances[{i}]", regions)
+        if node is not None:
+            nodes.append(node)
+    if nodes:
+        used = {o.room for o in nodes if o.room}
+        return Scene(sid, objects=nodes, rooms=[r for r, *_ in regions if r.room_id in used],
+                     meta={"source": SOURCE_NAME, "synthetic": False, "file": spath.name,
+                           "up_axis": "z (from Habitat's y up)"})
+    if not run.problems:
+        run.problems.append(f"{spath.name}: no object could be imported ({len(insts)} object instances). "
                             "Fix: check the scene file and the assets under objects/")
-    if problems:
-        raise SceneGraphFormatError(str(root), problems)
-    if not scenes:
-        raise SceneGraphFormatError(str(root), ["no object could be imported from any scene. Fix: check objects/"])
-    report.skipped = dict(skipped)
-    if caption_how["missing"]:
-        missing["caption"] = caption_how["missing"]
-    report.missing = {k: v for k, v in missing.items() if v}
-    if caption_how["part_base"]:
-        report.notes.append(f"{caption_how['part_base']} part object(s) took their base asset's caption.")
-    if not captions:
-        report.notes.append("no --captions file: objects have no caption, so no 'text' array is written.")
-    report.notes.append("edges: none (HSSD-hab scene instances hold no relations).")
-    return scenes, report
+    return None
+
+
+def _pose(inst: Any, where: str) -> tuple[str, tuple[float, ...], tuple[float, ...], np.ndarray] | str:
+    """(template, translation [3], rotation [4] (w, x, y, z), scale ``[3]``) of an object instance, or the problem."""
+    if not isinstance(inst, dict) or not isinstance(inst.get("template_name"), str) \
+            or not inst["template_name"].strip():
+        return f"{where}: needs a 'template_name' (the asset's name). Fix: restore the scene file"
+    template = _template_key(inst["template_name"].strip())
+    t = _vec(inst.get("translation", [0, 0, 0]), 3)
+    q = _vec(inst.get("rotation", [1, 0, 0, 0]), 4)
+    nus = _vec(inst.get("non_uniform_scale", [1, 1, 1]), 3)
+    us = inst.get("uniform_scale", 1.0)
+    bad = [k for k, v in (("translation", t), ("rotation", q), ("non_uniform_scale", nus)) if v is None]
+    if not is_number(us) or not math.isfinite(float(us)) or float(us) <= 0:
+        bad.append("uniform_scale")
+    if q is not None and not any(q):
+        bad.append("rotation")
+    if bad or t is None or q is None or nus is None:
+        return (f"{where} ({template}): {', '.join(bad)} must be finite numbers (translation [x, y, z], "
+                "rotation [w, x, y, z] not all zero, positive scales). Fix: correct the scene file")
+    return template, t, q, np.asarray(nus) * float(us)
+
+
+def _read_instance(run: _Import, i: int, inst: Any, where: str,
+                   regions: Sequence[tuple[Room, np.ndarray, float, float]]) -> ObjectNode | None:
+    """The node of object instance ``i``, or None (a problem, or a skipped broken asset, is recorded in ``run``)."""
+    pose = _pose(inst, where)
+    if isinstance(pose, str):
+        run.problems.append(pose)
+        return None
+    template, t, q, scale = pose
+    asset = run.asset(template)
+    if isinstance(asset, str):
+        if run.skip_broken:
+            run.skipped["asset not readable (config or GLB)"] += 1
+        else:
+            run.problems.append(f"{where} ({template}): {asset}")
+        return None
+    return _object_node(run, i, template, asset, (t, q, scale), regions)
+
+
+def _object_node(run: _Import, i: int, template: str, asset: _Asset,
+                 pose: tuple[Sequence[float], Sequence[float], np.ndarray],
+                 regions: Sequence[tuple[Room, np.ndarray, float, float]]) -> ObjectNode:
+    """The node of a placed asset: its world box stored z up, labels, caption, room and extra fields.
+
+    ``pose`` is (translation [3], rotation [4] (w, x, y, z), scale ``[3]``) in Habitat's frame (y up).
+    """
+    from frame_retrieval.importers.hssd_mini import lookup_caption, short_caption
+
+    t, q, scale = pose
+    corners = box_corners(asset.lo, asset.hi) * scale
+    world = corners @ _quat_wxyz(q).T + np.asarray(t)
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    c_h = (lo + hi) / 2.0
+    center = (float(c_h[0]), float(-c_h[2]), float(c_h[1]))
+    e = hi - lo
+    size = (float(e[0]), float(e[2]), float(e[1]))
+    own = (asset.hi - asset.lo) * scale  # upright, unrotated extent: (x, y up, z)
+    row = run.sem.get(template) or run.sem.get(template.split("_part_")[0])
+    category, labels = _asset_labels(run, template, asset, own, row)
+    caption, how = lookup_caption(template, run.captions) if run.captions else ("", "missing")
+    run.caption_how[how] += 1
+    room = next((r.room_id for r, poly, lo_y, hi_y in regions
+                 if lo_y - 0.5 <= c_h[1] <= hi_y and _inside(poly, float(c_h[0]), float(c_h[2]))), None)
+    extra: dict[str, Any] = {
+        "template_name": template, "glb": asset.glb.name,
+        "materials": [m.name for m in asset.info.materials if m.name],
+        "pbr": [{"name": m.name, "metallic": m.metallic, "roughness": m.roughness,
+                 "base_color": list(m.base_color)} for m in asset.info.materials],
+    }
+    if row is not None and row.get("name"):
+        extra["product_name"] = row["name"]
+    if row is not None and row.get("super_category"):
+        extra["super_category"] = row["super_category"]
+    return ObjectNode(object_id=f"{template}@{i}", asset_id=template, category=category,
+                      labels=labels, center=center, size=size, room=room, caption=caption,
+                      short_caption=short_caption(caption) if caption else "", extra=extra)
+
+
+def _asset_labels(run: _Import, template: str, asset: _Asset, own: np.ndarray,
+                  row: Mapping[str, Any] | None) -> tuple[str, dict[str, bool]]:
+    """(category, labels) of an asset from its semantics row, its own extent ``own`` ``[3]`` (x, y up, z) and its
+    GLB's named materials; counts what it lacks in ``run.missing``."""
+    category = (row or {}).get("main_category") or UNKNOWN_CATEGORY
+    if row is None:
+        run.missing["semantics row"] += 1
+    elif not row.get("main_category"):
+        run.missing["main_category"] += 1
+    parts = tuple(attr_rules.MaterialPart(m.name, roughness=m.roughness, metallic=m.metallic,
+                                          weight=m.weight) for m in asset.info.materials if m.name)
+    if not parts:
+        run.missing["named materials"] += 1
+    meta = attr_rules.AssetMeta(
+        asset_id=template, category=category, dims=(float(own[0]), float(own[2]), float(own[1])),
+        materials=parts, articulatable=(row or {}).get("articulatable"),
+        super_category=(row or {}).get("super_category") or None)
+    labels = attr_rules.label_asset(meta)
+    if category == UNKNOWN_CATEGORY:
+        labels = {a: v for a, v in labels.items() if FAMILY_OF[a] not in ("fine_category", "super_category")}
+    return category, labels
 
 
 def import_hssd_hab(
