@@ -257,3 +257,55 @@ def test_hssd_hab_with_real_hssd_hashes_and_captions(tmp_path: Path) -> None:
         assert o.caption == captions[d["id"].split("@")[0]].strip()
         assert o.category == d["label"]
         assert np.allclose(o.center, d["center_xyz"], atol=1e-5) and np.allclose(o.size, d["size_xyz"], atol=1e-5)
+
+
+# ---------------------------------------------------------------------------------------------- shared options
+def _json_scenes(folder: Path) -> Path:
+    f = folder / "scenes.json"
+    obj = {"category": "chair", "center": [0, 0, 0.5], "size": [0.5, 0.5, 1.0]}
+    f.write_text(json.dumps({"scenes": [{"scene_id": "s", "objects": [{"object_id": "a", **obj},
+                                                                       {"object_id": "b", **obj}]}]}))
+    return f
+
+
+def _tiny_dsg(folder: Path) -> Path:
+    f = folder / "g.json"
+    box = {"min": [0, 0, 0], "max": [1, 1, 1]}
+    nodes = [{"id": (ord("O") << 56) | i, "layer": 2,
+              "attributes": {"type": "ObjectNodeAttributes", "semantic_label": 1, "bounding_box": box}}
+             for i in range(2)]
+    f.write_text(json.dumps({"nodes": nodes, "edges": []}))
+    return f
+
+
+#: command, its input arguments (given a folder), the refusal of --max-elements 1, its limit options in help order
+SHARED = {
+    "json": (lambda d: ["--file", str(_json_scenes(d))], "lists too many objects",
+             ["--max-input-bytes", "--max-json-depth", "--max-elements"]),
+    "conceptgraphs": (lambda d: ["--file", str(write_cg_json(d / "exp"))], "too many objects in one scene",
+                      ["--max-input-bytes", "--max-elements", "--max-array-bytes"]),
+    "spark-dsg": (lambda d: ["--file", str(_tiny_dsg(d))], "too many nodes and edges",
+                  ["--max-input-bytes", "--max-json-depth", "--max-elements"]),
+    "hssd-hab": (lambda d: ["--dataset", str(build_hssd_hab(d / "hab"))], "too many object instances",
+                 ["--max-input-bytes", "--max-json-depth", "--max-elements"]),
+}
+
+
+@pytest.mark.parametrize("cmd", list(SHARED))
+def test_import_commands_share_the_writing_options(tmp_path: Path, cmd: str) -> None:
+    """--force, --append, --json and the limits come after each command's own options and reach the import."""
+    inputs, refusal, limit_opts = SHARED[cmd]
+    r = CliRunner().invoke(app, ["import", cmd, "--help"], terminal_width=200)
+    assert r.exit_code == 0, r.output
+    shown = [line.split()[0] for line in r.output.splitlines() if line.strip().startswith("--")]
+    assert shown[-len(limit_opts) - 4:] == ["--force", "--append", "--json", *limit_opts, "--help"]
+    args = ["import", cmd, *inputs(tmp_path), "--out", str(tmp_path / "m"), "--text-encoder", ENC]
+    r = CliRunner().invoke(app, [*args, "--max-elements", "1"])
+    assert r.exit_code == 2 and refusal in r.output and "over the limit of 1" in r.output, r.output
+    r = CliRunner().invoke(app, [*args, "--max-elements", "0"])
+    assert r.exit_code == 2 and "--max-elements (or FRAME_MAX_ELEMENTS) must be a positive integer" in r.output
+    rep = json.loads(_run([*args, "--json"]).output)
+    assert rep["objects"] >= 2
+    r = CliRunner().invoke(app, [*args, "--append"])
+    assert r.exit_code == 2 and "already holds scene(s)" in r.output, r.output
+    assert json.loads(_run([*args, "--append", "--force", "--json"]).output)["objects"] == rep["objects"]
