@@ -640,6 +640,8 @@ class _Checker:
     def object(
         self, o: Any, where: str, sid: str, room_ids: set[str], object_ids: set[str]
     ) -> tuple[ObjectNode | None, list[float] | None]:
+        """One object document as an :class:`ObjectNode` and its ``visual`` list (None when not given), or
+        (None, None) when it has a problem; ``object_ids`` collects every object id seen."""
         n0 = len(self.problems)
         oid = None
         if isinstance(o, dict) and "object_id" in o:
@@ -662,24 +664,12 @@ class _Checker:
         if room is not None and self.string(room, f"{where}.room") is not None and str(room) not in room_ids:
             self.err(f"{where}.room", f"refers to room {room!r}, which the scene does not declare "
                      f"(declared: {sorted(room_ids) or 'none'})", "add the room to the scene's 'rooms' or set null")
-        materials = o.get("materials")
-        if materials is not None and not (
-            isinstance(materials, list) and all(isinstance(m, str) and m.strip() for m in materials)
-        ):
-            self.err(f"{where}.materials", f"must be a list of non-empty material names, got {materials!r}",
-                     'write e.g. ["oak wood", "brushed steel"]; leave it out when unknown')
-            materials = None
+        materials = self._materials(o.get("materials"), f"{where}.materials")
         explicit = self.labels(o["labels"], f"{where}.labels") if "labels" in o else None
         extra = o.get("extra", {})
         if not isinstance(extra, dict):
             self.err(f"{where}.extra", f"must be a JSON object, got {type(extra).__name__}", "use {} or leave it out")
-        visual = o.get("visual")
-        if visual is not None and not (
-            isinstance(visual, list) and visual and all(_is_number(x) and _is_finite(x) for x in visual)
-        ):
-            self.err(f"{where}.visual", "must be a non-empty list of finite numbers (the object's image embedding)",
-                     "write it as [0.12, -0.03, ...] or leave it out for every object")
-            visual = None
+        visual = self._visual(o.get("visual"), f"{where}.visual")
         if len(self.problems) > n0 or oid is None or category is None or center is None or size is None:
             return None, None
         try:
@@ -704,6 +694,27 @@ class _Checker:
             extra=node_extra,
         )
         return node, [float(x) for x in visual] if visual is not None else None
+
+    def _materials(self, materials: Any, where: str) -> list[str] | None:
+        """An object's ``materials`` when given as a list of non-empty names, else None (a problem unless absent)."""
+        if materials is not None and not (
+            isinstance(materials, list) and all(isinstance(m, str) and m.strip() for m in materials)
+        ):
+            self.err(where, f"must be a list of non-empty material names, got {materials!r}",
+                     'write e.g. ["oak wood", "brushed steel"]; leave it out when unknown')
+            return None
+        return materials
+
+    def _visual(self, visual: Any, where: str) -> list[int | float] | None:
+        """An object's ``visual`` embedding when given as a non-empty list of finite numbers, else None (a problem
+        unless absent)."""
+        if visual is not None and not (
+            isinstance(visual, list) and visual and all(_is_number(x) and _is_finite(x) for x in visual)
+        ):
+            self.err(where, "must be a non-empty list of finite numbers (the object's image embedding)",
+                     "write it as [0.12, -0.03, ...] or leave it out for every object")
+            return None
+        return visual
 
 
 def _read_scene_text(path: Path, limits: InputLimits | None) -> str:
