@@ -34,8 +34,9 @@ _JSON_DEPTH_HELP = "Deepest JSON nesting accepted (else FRAME_MAX_JSON_DEPTH, 64
 def _option(name: str, annotation: Any, default: Any, help: str) -> inspect.Parameter:
     """A keyword parameter ``name`` that typer shows as the option ``--<name with dashes>``."""
     flag = "--json" if name == "as_json" else "--" + name.replace("_", "-")
-    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, annotation=annotation,
-                             default=typer.Option(default, flag, help=help))
+    return inspect.Parameter(
+        name, inspect.Parameter.KEYWORD_ONLY, annotation=annotation, default=typer.Option(default, flag, help=help)
+    )
 
 
 def _writing_options(*, force: str, append: str, **limits: str) -> Callable[[Callable[..., None]], Callable[..., None]]:
@@ -44,8 +45,11 @@ def _writing_options(*, force: str, append: str, **limits: str) -> Callable[[Cal
 
     Each argument is the option's help text. The command takes their values as ``**opts`` (:meth:`_Writing.of`).
     """
-    shared = [_option("force", bool, False, force), _option("append", bool, False, append),
-              _option("as_json", bool, False, _JSON_HELP)]
+    shared = [
+        _option("force", bool, False, force),
+        _option("append", bool, False, append),
+        _option("as_json", bool, False, _JSON_HELP),
+    ]
     shared += [_option(name, int | None, None, text) for name, text in limits.items()]
 
     def add(command: Callable[..., None]) -> Callable[..., None]:
@@ -103,7 +107,8 @@ def hssd_mini(
     text_encoder: str = typer.Option(None, "--text-encoder", help="Text encoder spec (default: bundled MiniLM)."),
     force: bool = typer.Option(False, "--force", help=_FORCE_HELP),
     part_captions: bool = typer.Option(
-        True, "--part-captions/--no-part-captions",
+        True,
+        "--part-captions/--no-part-captions",
         help="Give a <hash>_part_<N> object its base asset's caption when it has none of its own.",
     ),
     as_json: bool = typer.Option(False, "--json", help=_JSON_HELP),
@@ -112,18 +117,34 @@ def hssd_mini(
     from frame_retrieval.importers.hssd_mini import import_hssd_mini
 
     check_memory_out(out)
-    _print_summary(lambda: import_hssd_mini(scenes, captions, out, text_encoder=text_encoder, force=force,
-                                            part_captions=part_captions, progress=progress_enabled()), as_json)
+    _print_summary(
+        lambda: import_hssd_mini(
+            scenes,
+            captions,
+            out,
+            text_encoder=text_encoder,
+            force=force,
+            part_captions=part_captions,
+            progress=progress_enabled(),
+        ),
+        as_json,
+    )
 
 
 @app.command("json")
-@_writing_options(force=_FORCE_SCENES_HELP, append=_APPEND_HELP, max_input_bytes=_INPUT_FILE_HELP,
-                  max_json_depth=_JSON_DEPTH_HELP,
-                  max_elements="Most objects in one scene (else FRAME_MAX_ELEMENTS, 1e7).")
+@_writing_options(
+    force=_FORCE_SCENES_HELP,
+    append=_APPEND_HELP,
+    max_input_bytes=_INPUT_FILE_HELP,
+    max_json_depth=_JSON_DEPTH_HELP,
+    max_elements="Most objects in one scene (else FRAME_MAX_ELEMENTS, 1e7).",
+)
 def json_scene_graphs(
     file: Path = typer.Option(
-        ..., "--file", help="Scene graphs: SCENES.json ({\"scenes\": [...]}), SCENES.jsonl (one scene per line) "
-        "or a folder of one .json file per scene. Format: docs/importers.md."
+        ...,
+        "--file",
+        help='Scene graphs: SCENES.json ({"scenes": [...]}), SCENES.jsonl (one scene per line) '
+        "or a folder of one .json file per scene. Format: docs/importers.md.",
     ),
     out: str = typer.Option(..., "--out", help=_OUT_APPEND_HELP),
     text_encoder: str = typer.Option(None, "--text-encoder", help=_ENCODER_HELP),
@@ -135,26 +156,44 @@ def json_scene_graphs(
     w = _Writing.of(opts)
     limits = w.limits()
     check_memory_out(out)
-    _print_summary(lambda: import_scene_graphs(file, out, text_encoder=text_encoder, force=w.force, append=w.append,
-                                               progress=progress_enabled(), limits=limits), w.as_json)
+    _print_summary(
+        lambda: import_scene_graphs(
+            file,
+            out,
+            text_encoder=text_encoder,
+            force=w.force,
+            append=w.append,
+            progress=progress_enabled(),
+            limits=limits,
+        ),
+        w.as_json,
+    )
 
 
 @app.command("conceptgraphs")
 @_writing_options(
-    force=_FORCE_SCENE_HELP, append=_APPEND_HELP,
+    force=_FORCE_SCENE_HELP,
+    append=_APPEND_HELP,
     max_input_bytes=f"Most bytes the input may have once decompressed (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}.",
     max_elements="Most items the pickle may build by constructor calls (else FRAME_MAX_ELEMENTS, 1e7).",
     max_array_bytes="Most bytes of arrays/buffers the pickle may allocate (else FRAME_MAX_ARRAY_BYTES, 2e9).",
 )
 def conceptgraphs(
-    file: Path = typer.Option(None, "--file", help="A ConceptGraphs map: pcd_saves/full_pcd_*.pkl.gz (a pickle, read "
-                              "without running code) or an obj_json_<suffix>.json export (by the .json suffix)."),
+    file: Path = typer.Option(
+        None,
+        "--file",
+        help="A ConceptGraphs map: pcd_saves/full_pcd_*.pkl.gz (a pickle, read "
+        "without running code) or an obj_json_<suffix>.json export (by the .json suffix).",
+    ),
     pkl: Path = typer.Option(None, "--pkl", help="Same as --file, for a .pkl.gz map (kept for older scripts)."),
     scene_id: str = typer.Option(None, "--scene-id", help="The scene's id in the memory (default: the file name)."),
     out: str = typer.Option(..., "--out", help=_OUT_APPEND_HELP),
     captions: Path = typer.Option(None, "--captions", help="Pickle maps only: optional JSON object index -> caption."),
-    edges: Path = typer.Option(None, "--edges", help="obj_json only: the edge_json_<suffix>.json file (default: the "
-                               "sibling of --file when present)."),
+    edges: Path = typer.Option(
+        None,
+        "--edges",
+        help="obj_json only: the edge_json_<suffix>.json file (default: the sibling of --file when present).",
+    ),
     text_encoder: str = typer.Option(None, "--text-encoder", help=_ENCODER_HELP),
     up_axis: str = typer.Option("z", "--up-axis", help="The map's vertical axis: z (stored as is) or y."),
     **opts: Any,
@@ -184,27 +223,57 @@ def conceptgraphs(
 
     def run() -> Any:
         if is_json:
-            return import_conceptgraphs_json(src, out, scene_id=scene_id, edges_file=edges, text_encoder=text_encoder,
-                                             force=w.force, append=w.append, up_axis=up_axis,
-                                             progress=progress_enabled(), limits=limits)
-        return import_conceptgraphs(src, scene_id or default_scene_id(src), out, captions_file=captions,
-                                    text_encoder=text_encoder, force=w.force, append=w.append,
-                                    up_axis=up_axis, progress=progress_enabled(), limits=limits)
+            return import_conceptgraphs_json(
+                src,
+                out,
+                scene_id=scene_id,
+                edges_file=edges,
+                text_encoder=text_encoder,
+                force=w.force,
+                append=w.append,
+                up_axis=up_axis,
+                progress=progress_enabled(),
+                limits=limits,
+            )
+        return import_conceptgraphs(
+            src,
+            scene_id or default_scene_id(src),
+            out,
+            captions_file=captions,
+            text_encoder=text_encoder,
+            force=w.force,
+            append=w.append,
+            up_axis=up_axis,
+            progress=progress_enabled(),
+            limits=limits,
+        )
 
     _print_summary(run, w.as_json, (pickle.UnpicklingError,))
 
 
 @app.command("spark-dsg")
-@_writing_options(force=_FORCE_SCENE_HELP, append="Add the scene to the memory root at --out.",
-                  max_input_bytes=_INPUT_FILE_HELP, max_json_depth=_JSON_DEPTH_HELP,
-                  max_elements="Most nodes + edges in the graph (else FRAME_MAX_ELEMENTS, 1e7).")
+@_writing_options(
+    force=_FORCE_SCENE_HELP,
+    append="Add the scene to the memory root at --out.",
+    max_input_bytes=_INPUT_FILE_HELP,
+    max_json_depth=_JSON_DEPTH_HELP,
+    max_elements="Most nodes + edges in the graph (else FRAME_MAX_ELEMENTS, 1e7).",
+)
 def spark_dsg(
-    file: Path = typer.Option(..., "--file", help="A Hydra / Spark-DSG scene graph saved as JSON (DynamicSceneGraph.save)."),
-    labels: Path = typer.Option(None, "--labels", help="Label map: semantic label -> name (.json, .csv or Hydra's "
-                                "label-space .yaml; format: docs/importers.md). Without it categories are unknown."),
+    file: Path = typer.Option(
+        ..., "--file", help="A Hydra / Spark-DSG scene graph saved as JSON (DynamicSceneGraph.save)."
+    ),
+    labels: Path = typer.Option(
+        None,
+        "--labels",
+        help="Label map: semantic label -> name (.json, .csv or Hydra's "
+        "label-space .yaml; format: docs/importers.md). Without it categories are unknown.",
+    ),
     out: str = typer.Option(..., "--out", help=_OUT_APPEND_HELP),
     scene_id: str = typer.Option(None, "--scene-id", help="The scene's id in the memory (default: the file name)."),
-    text_encoder: str = typer.Option(None, "--text-encoder", help="Text encoder spec for the label names (default: MiniLM)."),
+    text_encoder: str = typer.Option(
+        None, "--text-encoder", help="Text encoder spec for the label names (default: MiniLM)."
+    ),
     **opts: Any,
 ) -> None:
     """Import a Hydra / Spark-DSG scene graph (JSON) as one scene memory and print the summary."""
@@ -213,14 +282,26 @@ def spark_dsg(
     w = _Writing.of(opts)
     limits = w.limits()
     check_memory_out(out)
-    _print_summary(lambda: import_spark_dsg(file, out, labels_file=labels, scene_id=scene_id, text_encoder=text_encoder,
-                                            force=w.force, append=w.append, progress=progress_enabled(),
-                                            limits=limits), w.as_json)
+    _print_summary(
+        lambda: import_spark_dsg(
+            file,
+            out,
+            labels_file=labels,
+            scene_id=scene_id,
+            text_encoder=text_encoder,
+            force=w.force,
+            append=w.append,
+            progress=progress_enabled(),
+            limits=limits,
+        ),
+        w.as_json,
+    )
 
 
 @app.command("hssd-hab")
 @_writing_options(
-    force=_FORCE_SCENES_HELP, append="Add the scenes to the memory root at --out.",
+    force=_FORCE_SCENES_HELP,
+    append="Add the scenes to the memory root at --out.",
     max_input_bytes=f"Largest input file (JSON, CSV, GLB) in bytes (else FRAME_MAX_INPUT_BYTES, 1e9). {_LIMIT_HELP}.",
     max_json_depth=_JSON_DEPTH_HELP,
     max_elements="Most object instances in one scene (else FRAME_MAX_ELEMENTS, 1e7).",
@@ -228,12 +309,21 @@ def spark_dsg(
 def hssd_hab(
     dataset: Path = typer.Option(..., "--dataset", help="The hssd-hab dataset folder (scenes/, objects/, semantics/)."),
     out: str = typer.Option(..., "--out", help=_OUT_APPEND_HELP),
-    scenes: str = typer.Option(None, "--scenes", help="Comma-separated scene ids (default: every scenes/*.scene_instance.json)."),
-    semantics: Path = typer.Option(None, "--semantics", help="The semantics CSV (default: DATASET/semantics/objects.csv)."),
-    captions: Path = typer.Option(None, "--captions", help="JSON asset key -> caption (e.g. hssd-mini's asset_captions.json)."),
+    scenes: str = typer.Option(
+        None, "--scenes", help="Comma-separated scene ids (default: every scenes/*.scene_instance.json)."
+    ),
+    semantics: Path = typer.Option(
+        None, "--semantics", help="The semantics CSV (default: DATASET/semantics/objects.csv)."
+    ),
+    captions: Path = typer.Option(
+        None, "--captions", help="JSON asset key -> caption (e.g. hssd-mini's asset_captions.json)."
+    ),
     text_encoder: str = typer.Option(None, "--text-encoder", help=_ENCODER_HELP),
-    skip_broken: bool = typer.Option(False, "--skip-broken", help="Skip (and count) objects whose config or GLB cannot "
-                                     "be read, instead of refusing the import."),
+    skip_broken: bool = typer.Option(
+        False,
+        "--skip-broken",
+        help="Skip (and count) objects whose config or GLB cannot be read, instead of refusing the import.",
+    ),
     **opts: Any,
 ) -> None:
     """Import HSSD-hab scenes (scene instances, object configs, GLB assets, semantics CSV) and print the summary."""
@@ -243,7 +333,19 @@ def hssd_hab(
     limits = w.limits()
     check_memory_out(out)
     ids = [s.strip() for s in scenes.split(",") if s.strip()] if scenes else None
-    _print_summary(lambda: import_hssd_hab(dataset, out, scene_ids=ids, semantics=semantics, captions_file=captions,
-                                           text_encoder=text_encoder, force=w.force, append=w.append,
-                                           skip_broken=skip_broken, progress=progress_enabled(), limits=limits),
-                   w.as_json)
+    _print_summary(
+        lambda: import_hssd_hab(
+            dataset,
+            out,
+            scene_ids=ids,
+            semantics=semantics,
+            captions_file=captions,
+            text_encoder=text_encoder,
+            force=w.force,
+            append=w.append,
+            skip_broken=skip_broken,
+            progress=progress_enabled(),
+            limits=limits,
+        ),
+        w.as_json,
+    )

@@ -74,8 +74,9 @@ def load_captions(path: str | Path, limits: InputLimits | None = None) -> dict[i
             entry without an index (the message names it).
     """
     p = Path(path)
-    doc = read_json_file(p, "captions file", limits,
-                         fix="pass a UTF-8 JSON file mapping object index -> caption (see docs/importers.md)")
+    doc = read_json_file(
+        p, "captions file", limits, fix="pass a UTF-8 JSON file mapping object index -> caption (see docs/importers.md)"
+    )
     items: list[tuple[Any, Any]]
     if isinstance(doc, dict):
         items = list(doc.items())
@@ -91,7 +92,7 @@ def load_captions(path: str | Path, limits: InputLimits | None = None) -> dict[i
             if key is None:
                 raise ValueError(
                     f"{p}: entry [{n}] has no 'id' (the object index). Fix: add \"id\": <index> to every entry, "
-                    "or use the form {\"<index>\": \"caption\"}."
+                    'or use the form {"<index>": "caption"}.'
                 )
             items.append((key, entry))
     else:
@@ -347,8 +348,11 @@ def _add_feature_arrays(
             continue
         dims = {v.size for v in vecs if v is not None}
         if any(v is None for v in vecs) or len(dims) != 1:
-            why = (f"{sum(v is None for v in vecs)} of {len(vecs)} objects lack a usable {key}"
-                   if any(v is None for v in vecs) else f"{key} lengths differ ({sorted(dims)})")
+            why = (
+                f"{sum(v is None for v in vecs)} of {len(vecs)} objects lack a usable {key}"
+                if any(v is None for v in vecs)
+                else f"{key} lengths differ ({sorted(dims)})"
+            )
             report.notes.append(f"no {name!r} array written: {why}.")
             continue
         scene.arrays[name] = np.stack([v for v in vecs if v is not None]).astype(np.float32)
@@ -382,8 +386,9 @@ def import_conceptgraphs(
     limits = limits or InputLimits.from_env()
     caps = load_captions(captions_file, limits) if captions_file is not None else None
     scene, report = read_conceptgraphs(pkl, scene_id, caps, up_axis=up_axis, limits=limits)
-    return write_import([scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress)
+    return write_import(
+        [scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append, progress=progress
+    )
 
 
 __all__ = [

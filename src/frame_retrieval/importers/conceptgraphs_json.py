@@ -56,7 +56,7 @@ def sibling_edge_file(path: str | Path) -> Path | None:
     p = Path(path)
     if not p.name.startswith("obj_json_"):
         return None
-    cand = p.with_name("edge_json_" + p.name[len("obj_json_"):])
+    cand = p.with_name("edge_json_" + p.name[len("obj_json_") :])
     return cand if cand.is_file() else None
 
 
@@ -117,8 +117,12 @@ def read_conceptgraphs_json(
         report.missing["object_caption"] = no_caption
     if other_fields:
         report.notes.append("fields not read: " + ", ".join(f"{k} x{v}" for k, v in sorted(other_fields.items())))
-    scene = Scene(sid, objects=nodes, edges=edges,
-                  meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": up_axis})
+    scene = Scene(
+        sid,
+        objects=nodes,
+        edges=edges,
+        meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": up_axis},
+    )
     return scene, report
 
 
@@ -129,12 +133,17 @@ def _entries(p: Path, doc: Any, limits: InputLimits) -> list[tuple[str, Any]]:
     elif isinstance(doc, dict):
         entries = [(str(k), v) for k, v in doc.items()]
     else:
-        raise SceneGraphFormatError(str(p), [
-            f"the file holds a JSON {type(doc).__name__}. Fix: an obj_json export is an object "
-            '{"object_1": {"object_tag": ..., "bbox_center": [...], "bbox_extent": [...]}, ...}'])
+        raise SceneGraphFormatError(
+            str(p),
+            [
+                f"the file holds a JSON {type(doc).__name__}. Fix: an obj_json export is an object "
+                '{"object_1": {"object_tag": ..., "bbox_center": [...], "bbox_extent": [...]}, ...}'
+            ],
+        )
     if not entries:
-        raise SceneGraphFormatError(str(p), ["holds no object (nothing would be queryable). Fix: export a map with "
-                                             "at least one object"])
+        raise SceneGraphFormatError(
+            str(p), ["holds no object (nothing would be queryable). Fix: export a map with at least one object"]
+        )
     if len(entries) > limits.max_elements:
         raise limits.refuse("max_elements", f"{p}: too many objects in one scene", len(entries))
     return entries
@@ -162,9 +171,19 @@ def _read_objects(
         vol = obj.get("bbox_volume")
         if isinstance(vol, int | float) and not isinstance(vol, bool):
             extra["bbox_volume"] = float(vol)
-        nodes.append(ObjectNode(object_id=key, asset_id=f"{sid}:{key}", category=tag,
-                                labels=derive_labels(tag, size, None, None, asset_id=key),
-                                center=center, size=size, caption=caption, short_caption=tag, extra=extra))
+        nodes.append(
+            ObjectNode(
+                object_id=key,
+                asset_id=f"{sid}:{key}",
+                category=tag,
+                labels=derive_labels(tag, size, None, None, asset_id=key),
+                center=center,
+                size=size,
+                caption=caption,
+                short_caption=tag,
+                extra=extra,
+            )
+        )
     return nodes, by_cg_id, other_fields, no_caption
 
 
@@ -177,8 +196,11 @@ def _check_object(
     """
     where = f"{key}"
     if not isinstance(obj, dict):
-        c.err(where, f"must be a JSON object, got {type(obj).__name__}",
-              f"write each object as {{...}} with the fields {list(OBJECT_REQUIRED)}")
+        c.err(
+            where,
+            f"must be a JSON object, got {type(obj).__name__}",
+            f"write each object as {{...}} with the fields {list(OBJECT_REQUIRED)}",
+        )
         return None
     for f in OBJECT_REQUIRED:
         if f not in obj:
@@ -188,14 +210,20 @@ def _check_object(
         return None
     tag = _tag(obj["object_tag"])
     if tag is None:
-        c.err(f"{where}.object_tag", f"must be a non-empty string (or a list of names), got {obj['object_tag']!r}",
-              "give the object's class name")
+        c.err(
+            f"{where}.object_tag",
+            f"must be a non-empty string (or a list of names), got {obj['object_tag']!r}",
+            "give the object's class name",
+        )
     center = c.vec3(obj["bbox_center"], f"{where}.bbox_center", size=False)
     size = c.vec3(obj["bbox_extent"], f"{where}.bbox_extent", size=True)
     cap = obj.get("object_caption")
     if cap is not None and not isinstance(cap, str):
-        c.err(f"{where}.object_caption", f"must be a string or null, got {type(cap).__name__}",
-              "write the caption as a JSON string")
+        c.err(
+            f"{where}.object_caption",
+            f"must be a string or null, got {type(cap).__name__}",
+            "write the caption as a JSON string",
+        )
         cap = None
     cg_id = obj.get("id")
     if cg_id is not None and not (is_number(cg_id) or isinstance(cg_id, str)):
@@ -208,8 +236,15 @@ def _check_object(
     return tag, center, size, (cap or "").strip(), cg_id
 
 
-def _edges_of(p: Path, edges_file: str | Path | None, by_cg_id: Mapping[Any, str], keys: set[str], c: _Checker,
-              limits: InputLimits, report: ImportReport) -> list[Edge]:
+def _edges_of(
+    p: Path,
+    edges_file: str | Path | None,
+    by_cg_id: Mapping[Any, str],
+    keys: set[str],
+    c: _Checker,
+    limits: InputLimits,
+    report: ImportReport,
+) -> list[Edge]:
     """The edges of ``edges_file``, else of the sibling edge file, else none (the report notes which)."""
     if edges_file is None:
         edges_file = sibling_edge_file(p)
@@ -221,14 +256,22 @@ def _edges_of(p: Path, edges_file: str | Path | None, by_cg_id: Mapping[Any, str
     return []
 
 
-def _read_edges(path: Path, by_cg_id: Mapping[Any, str], keys: set[str], c: _Checker,
-                limits: InputLimits) -> list[Edge]:
-    doc = read_json_file(path, "ConceptGraphs edge JSON", limits,
-                         fix="pass the edge_json_<suffix>.json file ConceptGraphs writes, or leave --edges out")
+def _read_edges(
+    path: Path, by_cg_id: Mapping[Any, str], keys: set[str], c: _Checker, limits: InputLimits
+) -> list[Edge]:
+    doc = read_json_file(
+        path,
+        "ConceptGraphs edge JSON",
+        limits,
+        fix="pass the edge_json_<suffix>.json file ConceptGraphs writes, or leave --edges out",
+    )
     items = list(doc.items()) if isinstance(doc, dict) else list(enumerate(doc)) if isinstance(doc, list) else None
     if items is None:
-        c.err(path.name, f"the edge file holds a JSON {type(doc).__name__}",
-              'it must be {"edge_0": {"object_1_id": ..., "object_2_id": ..., "relationship": ...}, ...}')
+        c.err(
+            path.name,
+            f"the edge file holds a JSON {type(doc).__name__}",
+            'it must be {"edge_0": {"object_1_id": ..., "object_2_id": ..., "relationship": ...}, ...}',
+        )
         return []
     out: list[Edge] = []
     for key, e in items:
@@ -243,8 +286,11 @@ def _read_edges(path: Path, by_cg_id: Mapping[Any, str], keys: set[str], c: _Che
             if oid is None and isinstance(v, str) and v in keys:
                 oid = v
             if oid is None:
-                c.err(f"{where}.{f}", f"{v!r} is not the id of an object of the export",
-                      "use the 'id' values of the obj_json file (check that both files are from the same run)")
+                c.err(
+                    f"{where}.{f}",
+                    f"{v!r} is not the id of an object of the export",
+                    "use the 'id' values of the obj_json file (check that both files are from the same run)",
+                )
             ends.append(oid)
         rel = e.get("relationship")
         if not isinstance(rel, str) or not rel.strip():
@@ -273,8 +319,9 @@ def import_conceptgraphs_json(
     :func:`frame_retrieval.importers.plain_json.write_memory` (``text_encoder``, ``force``, ``append``).
     """
     scene, report = read_conceptgraphs_json(path, scene_id, edges_file, up_axis, limits)
-    return write_import([scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress)
+    return write_import(
+        [scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append, progress=progress
+    )
 
 
 __all__ = ["SOURCE_NAME", "import_conceptgraphs_json", "read_conceptgraphs_json", "sibling_edge_file"]

@@ -73,11 +73,16 @@ class GlbInfo:
     @property
     def extent(self) -> tuple[float, float, float]:
         """``bounds_max - bounds_min`` (x, y, z) in the asset frame."""
-        return (self.bounds_max[0] - self.bounds_min[0], self.bounds_max[1] - self.bounds_min[1],
-                self.bounds_max[2] - self.bounds_min[2])
+        return (
+            self.bounds_max[0] - self.bounds_min[0],
+            self.bounds_max[1] - self.bounds_min[1],
+            self.bounds_max[2] - self.bounds_min[2],
+        )
 
 
-def _fail(path: Path, problem: str, fix: str = "re-export the asset as glTF 2.0 binary (.glb), or replace the file") -> GlbError:
+def _fail(
+    path: Path, problem: str, fix: str = "re-export the asset as glTF 2.0 binary (.glb), or replace the file"
+) -> GlbError:
     return GlbError(f"{path}: {problem}. Fix: {fix}.")
 
 
@@ -86,11 +91,13 @@ def quat_matrix(q: Sequence[float]) -> np.ndarray:
     x, y, z, w = (float(v) for v in q)
     n = math.sqrt(x * x + y * y + z * z + w * w) or 1.0
     x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _numbers(v: Any, n: int) -> list[float] | None:
@@ -134,7 +141,7 @@ def _read_chunks(path: Path, data: bytes) -> tuple[bytes, bytes | None]:
         clen, ctype = struct.unpack_from("<II", data, pos)
         if pos + 8 + clen > length:
             raise _fail(path, f"is truncated: a chunk at byte {pos} claims {clen:,} bytes beyond the file's end")
-        chunk = data[pos + 8: pos + 8 + clen]
+        chunk = data[pos + 8 : pos + 8 + clen]
         if ctype == CHUNK_JSON and json_chunk is None:
             json_chunk = chunk
         elif ctype == CHUNK_BIN and bin_chunk is None:
@@ -149,10 +156,16 @@ def _positions(path: Path, gltf: dict[str, Any], acc: dict[str, Any], bin_chunk:
     """Vertices ``[n, 3]`` of a float32 VEC3 accessor stored in the GLB's binary chunk."""
     views = gltf.get("bufferViews") or []
     bv_i = acc.get("bufferView")
-    if acc.get("componentType") != FLOAT or acc.get("type") != "VEC3" or not isinstance(bv_i, int) \
-            or not 0 <= bv_i < len(views) or bin_chunk is None:
-        raise _fail(path, "a POSITION accessor has no min/max and no float32 VEC3 data in the binary chunk to "
-                    "compute them from")
+    if (
+        acc.get("componentType") != FLOAT
+        or acc.get("type") != "VEC3"
+        or not isinstance(bv_i, int)
+        or not 0 <= bv_i < len(views)
+        or bin_chunk is None
+    ):
+        raise _fail(
+            path, "a POSITION accessor has no min/max and no float32 VEC3 data in the binary chunk to compute them from"
+        )
     bv = views[bv_i]
     count = int(acc.get("count", 0))
     stride = int(bv.get("byteStride") or 12)
@@ -162,8 +175,11 @@ def _positions(path: Path, gltf: dict[str, Any], acc: dict[str, Any], bin_chunk:
         raise _fail(path, "a POSITION accessor points outside the binary chunk")
     if count == 0:
         return np.zeros((0, 3))
-    arr = np.lib.stride_tricks.as_strided(np.frombuffer(bin_chunk, dtype="<f4", offset=start, count=(end - start) // 4),
-                                          shape=(count, 3), strides=(stride, 4))
+    arr = np.lib.stride_tricks.as_strided(
+        np.frombuffer(bin_chunk, dtype="<f4", offset=start, count=(end - start) // 4),
+        shape=(count, 3),
+        strides=(stride, 4),
+    )
     return np.asarray(arr, dtype=float)
 
 
@@ -180,8 +196,11 @@ def read_glb(path: str | Path, limits: InputLimits | None = None) -> GlbInfo:
         raise _fail(p, "is a folder, not a .glb file", "point at the asset's .glb file")
     size = p.stat().st_size
     if size > limits.max_input_bytes:
-        raise _fail(p, f"is {size:,} bytes, over the limit of {limits.max_input_bytes:,} (FRAME_MAX_INPUT_BYTES)",
-                    "raise the limit with --max-input-bytes N if the asset is genuine")
+        raise _fail(
+            p,
+            f"is {size:,} bytes, over the limit of {limits.max_input_bytes:,} (FRAME_MAX_INPUT_BYTES)",
+            "raise the limit with --max-input-bytes N if the asset is genuine",
+        )
     json_chunk, bin_chunk = _read_chunks(p, p.read_bytes())
     gltf = _parse_json_chunk(p, json_chunk, limits)
     meshes, nodes = gltf.get("meshes") or [], gltf.get("nodes") or []
@@ -216,8 +235,9 @@ def read_glb(path: str | Path, limits: InputLimits | None = None) -> GlbInfo:
         raise _fail(p, "has non-finite vertex bounds")
     lo3, hi3 = allp.min(axis=0), allp.max(axis=0)
     mats = [_material(materials[i], weights[i]) for i in sorted(weights) if isinstance(materials[i], dict)]
-    return GlbInfo((float(lo3[0]), float(lo3[1]), float(lo3[2])), (float(hi3[0]), float(hi3[1]), float(hi3[2])),
-                   mats, len(pts))
+    return GlbInfo(
+        (float(lo3[0]), float(lo3[1]), float(lo3[2])), (float(hi3[0]), float(hi3[1]), float(hi3[2])), mats, len(pts)
+    )
 
 
 def _parse_json_chunk(p: Path, json_chunk: bytes, limits: InputLimits) -> dict[str, Any]:
@@ -242,8 +262,13 @@ def _placements(p: Path, gltf: dict[str, Any], nodes: list[Any], limits: InputLi
     placements: list[tuple[int, np.ndarray]] = []
     scenes = gltf.get("scenes") or []
     sc = gltf.get("scene", 0)
-    if isinstance(scenes, list) and scenes and isinstance(sc, int) and 0 <= sc < len(scenes) \
-            and isinstance(scenes[sc], dict):
+    if (
+        isinstance(scenes, list)
+        and scenes
+        and isinstance(sc, int)
+        and 0 <= sc < len(scenes)
+        and isinstance(scenes[sc], dict)
+    ):
         roots = [r for r in scenes[sc].get("nodes") or [] if isinstance(r, int)]
     else:
         children = {c for n in nodes if isinstance(n, dict) for c in n.get("children") or [] if isinstance(c, int)}
@@ -253,10 +278,17 @@ def _placements(p: Path, gltf: dict[str, Any], nodes: list[Any], limits: InputLi
     while stack:
         i, parent, depth = stack.pop()
         seen += 1
-        if not 0 <= i < len(nodes) or not isinstance(nodes[i], dict) or depth > limits.max_json_depth \
-                or seen > limits.max_elements:
-            raise _fail(p, f"its node hierarchy is broken (node {i}: missing, not an object, or nested/repeated "
-                        "beyond the limits)")
+        if (
+            not 0 <= i < len(nodes)
+            or not isinstance(nodes[i], dict)
+            or depth > limits.max_json_depth
+            or seen > limits.max_elements
+        ):
+            raise _fail(
+                p,
+                f"its node hierarchy is broken (node {i}: missing, not an object, or nested/repeated "
+                "beyond the limits)",
+            )
         m = parent @ _node_matrix(nodes[i])
         mesh = nodes[i].get("mesh")
         if isinstance(mesh, int):
@@ -281,13 +313,22 @@ def _material(m: dict[str, Any], weight: float) -> GlbMaterial:
 
     raw_name = m.get("name")
     name = raw_name if isinstance(raw_name, str) else ""
-    return GlbMaterial(name=name, base_color=(base[0], base[1], base[2], base[3]), metallic=factor("metallicFactor"),
-                       roughness=factor("roughnessFactor"), weight=weight)
+    return GlbMaterial(
+        name=name,
+        base_color=(base[0], base[1], base[2], base[3]),
+        metallic=factor("metallicFactor"),
+        roughness=factor("roughnessFactor"),
+        weight=weight,
+    )
 
 
-def write_glb(path: str | Path, boxes: Sequence[tuple[Sequence[float], Sequence[float], int]],
-              materials: Sequence[dict[str, Any]], nodes: Sequence[dict[str, Any]] | None = None,
-              with_min_max: bool = True) -> Path:
+def write_glb(
+    path: str | Path,
+    boxes: Sequence[tuple[Sequence[float], Sequence[float], int]],
+    materials: Sequence[dict[str, Any]],
+    nodes: Sequence[dict[str, Any]] | None = None,
+    with_min_max: bool = True,
+) -> Path:
     """Write a small valid GLB: one mesh per box (8 vertices, 12 triangles), for tests and examples.
 
     Args:
@@ -298,8 +339,23 @@ def write_glb(path: str | Path, boxes: Sequence[tuple[Sequence[float], Sequence[
             other node's child.
         with_min_max: write the POSITION accessors' ``min``/``max`` (glTF requires them; False tests the fallback).
     """
-    tri = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                    [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype="<u2")
+    tri = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ],
+        dtype="<u2",
+    )
     blob = bytearray()
     views, accessors, meshes = [], [], []
     for lo, hi, mat in boxes:
@@ -316,15 +372,29 @@ def write_glb(path: str | Path, boxes: Sequence[tuple[Sequence[float], Sequence[
         while len(blob) % 4:
             blob += b"\x00"
         views.append({"buffer": 0, "byteOffset": off, "byteLength": tri.nbytes})
-        accessors.append({"bufferView": len(views) - 1, "componentType": 5123, "count": int(tri.size), "type": "SCALAR"})
-        meshes.append({"primitives": [{"attributes": {"POSITION": len(accessors) - 2}, "indices": len(accessors) - 1,
-                                       "material": mat}]})
+        accessors.append(
+            {"bufferView": len(views) - 1, "componentType": 5123, "count": int(tri.size), "type": "SCALAR"}
+        )
+        meshes.append(
+            {
+                "primitives": [
+                    {"attributes": {"POSITION": len(accessors) - 2}, "indices": len(accessors) - 1, "material": mat}
+                ]
+            }
+        )
     node_list: list[dict[str, Any]] = list(nodes) if nodes is not None else [{"mesh": i} for i in range(len(meshes))]
     children = {c for n in node_list for c in n.get("children", [])}
-    gltf = {"asset": {"version": "2.0", "generator": "frame-retrieval tests"}, "scene": 0,
-            "scenes": [{"nodes": [i for i in range(len(node_list)) if i not in children]}], "nodes": node_list,
-            "meshes": meshes, "materials": list(materials), "accessors": accessors, "bufferViews": views,
-            "buffers": [{"byteLength": len(blob)}]}
+    gltf = {
+        "asset": {"version": "2.0", "generator": "frame-retrieval tests"},
+        "scene": 0,
+        "scenes": [{"nodes": [i for i in range(len(node_list)) if i not in children]}],
+        "nodes": node_list,
+        "meshes": meshes,
+        "materials": list(materials),
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": len(blob)}],
+    }
     js = json.dumps(gltf).encode()
     js += b" " * (-len(js) % 4)
     body = struct.pack("<II", len(js), CHUNK_JSON) + js + struct.pack("<II", len(blob), CHUNK_BIN) + bytes(blob)

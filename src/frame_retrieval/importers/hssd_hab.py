@@ -145,11 +145,13 @@ def _quat_wxyz(q: Sequence[float]) -> np.ndarray:
     if n == 0:
         raise ValueError("zero quaternion")
     w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def frame_change(up: Sequence[float], front: Sequence[float]) -> np.ndarray:
@@ -293,29 +295,42 @@ def _wanted_scenes(root: Path, scene_ids: Sequence[str] | None) -> list[str]:
         ValueError: no scene file, an unknown scene id (the closest one is offered), an unsafe scene file name.
     """
     if not root.is_dir():
-        raise FileNotFoundError(f"--dataset {root}: no such folder. Fix: pass the hssd-hab dataset folder (it holds "
-                                "scenes/, objects/ and semantics/).")
+        raise FileNotFoundError(
+            f"--dataset {root}: no such folder. Fix: pass the hssd-hab dataset folder (it holds "
+            "scenes/, objects/ and semantics/)."
+        )
     available = list_scenes(root)
     if not available:
-        raise ValueError(f"--dataset {root}: no scenes/*{SCENE_SUFFIX} file. Fix: pass the hssd-hab dataset folder "
-                         "(the one holding scenes/ and objects/).")
+        raise ValueError(
+            f"--dataset {root}: no scenes/*{SCENE_SUFFIX} file. Fix: pass the hssd-hab dataset folder "
+            "(the one holding scenes/ and objects/)."
+        )
     wanted = list(scene_ids) if scene_ids else available
     unknown = [s for s in wanted if s not in available]
     if unknown:
         import difflib
 
-        hint = "; ".join(f"{s!r}: did you mean {difflib.get_close_matches(s, available, n=1)[0]!r}?"
-                         if difflib.get_close_matches(s, available, n=1) else repr(s) for s in unknown)
-        raise ValueError(f"--scenes: no such scene in {root / 'scenes'} ({hint}). It has {len(available)} scenes, "
-                         f"e.g. {available[:5]}.")
+        hint = "; ".join(
+            f"{s!r}: did you mean {difflib.get_close_matches(s, available, n=1)[0]!r}?"
+            if difflib.get_close_matches(s, available, n=1)
+            else repr(s)
+            for s in unknown
+        )
+        raise ValueError(
+            f"--scenes: no such scene in {root / 'scenes'} ({hint}). It has {len(available)} scenes, "
+            f"e.g. {available[:5]}."
+        )
     for s in wanted:
         if not _SCENE_ID_RE.match(s):
-            raise ValueError(f"scene file name {s!r} is not a safe scene id (letters, digits, '_', '-', '.'); rename it.")
+            raise ValueError(
+                f"scene file name {s!r} is not a safe scene id (letters, digits, '_', '-', '.'); rename it."
+            )
     return wanted
 
 
-def _semantics(root: Path, semantics: str | Path | None, limits: InputLimits,
-               report: ImportReport) -> dict[str, dict[str, Any]]:
+def _semantics(
+    root: Path, semantics: str | Path | None, limits: InputLimits, report: ImportReport
+) -> dict[str, dict[str, Any]]:
     """The semantics CSV (:func:`load_semantics`): ``semantics``, else ``root/semantics/objects.csv`` when present,
     else none (every category unknown; the report notes it)."""
     sem_path = Path(semantics) if semantics is not None else root / "semantics" / "objects.csv"
@@ -363,8 +378,10 @@ def _read_scene(run: _Import, sid: str) -> Scene | None:
     spath = run.root / "scenes" / f"{sid}{SCENE_SUFFIX}"
     doc = read_json_file(spath, "scene instance", run.limits, fix="restore the scene instance file from the dataset")
     if not isinstance(doc, dict) or not isinstance(doc.get("object_instances", []), list):
-        run.problems.append(f"{spath.name}: not a scene instance (a JSON object with an 'object_instances' list). "
-                            "Fix: restore the file from the dataset")
+        run.problems.append(
+            f"{spath.name}: not a scene instance (a JSON object with an 'object_instances' list). "
+            "Fix: restore the file from the dataset"
+        )
         return None
     insts = doc.get("object_instances", [])
     if len(insts) > run.limits.max_elements:
@@ -381,19 +398,27 @@ def _read_scene(run: _Import, sid: str) -> Scene | None:
             nodes.append(node)
     if nodes:
         used = {o.room for o in nodes if o.room}
-        return Scene(sid, objects=nodes, rooms=[r for r, *_ in regions if r.room_id in used],
-                     meta={"source": SOURCE_NAME, "synthetic": False, "file": spath.name,
-                           "up_axis": "z (from Habitat's y up)"})
+        return Scene(
+            sid,
+            objects=nodes,
+            rooms=[r for r, *_ in regions if r.room_id in used],
+            meta={"source": SOURCE_NAME, "synthetic": False, "file": spath.name, "up_axis": "z (from Habitat's y up)"},
+        )
     if not run.problems:
-        run.problems.append(f"{spath.name}: no object could be imported ({len(insts)} object instances). "
-                            "Fix: check the scene file and the assets under objects/")
+        run.problems.append(
+            f"{spath.name}: no object could be imported ({len(insts)} object instances). "
+            "Fix: check the scene file and the assets under objects/"
+        )
     return None
 
 
 def _pose(inst: Any, where: str) -> tuple[str, tuple[float, ...], tuple[float, ...], np.ndarray] | str:
     """(template, translation [3], rotation [4] (w, x, y, z), scale ``[3]``) of an object instance, or the problem."""
-    if not isinstance(inst, dict) or not isinstance(inst.get("template_name"), str) \
-            or not inst["template_name"].strip():
+    if (
+        not isinstance(inst, dict)
+        or not isinstance(inst.get("template_name"), str)
+        or not inst["template_name"].strip()
+    ):
         return f"{where}: needs a 'template_name' (the asset's name). Fix: restore the scene file"
     template = _template_key(inst["template_name"].strip())
     t = _vec(inst.get("translation", [0, 0, 0]), 3)
@@ -406,13 +431,16 @@ def _pose(inst: Any, where: str) -> tuple[str, tuple[float, ...], tuple[float, .
     if q is not None and not any(q):
         bad.append("rotation")
     if bad or t is None or q is None or nus is None:
-        return (f"{where} ({template}): {', '.join(bad)} must be finite numbers (translation [x, y, z], "
-                "rotation [w, x, y, z] not all zero, positive scales). Fix: correct the scene file")
+        return (
+            f"{where} ({template}): {', '.join(bad)} must be finite numbers (translation [x, y, z], "
+            "rotation [w, x, y, z] not all zero, positive scales). Fix: correct the scene file"
+        )
     return template, t, q, np.asarray(nus) * float(us)
 
 
-def _read_instance(run: _Import, i: int, inst: Any, where: str,
-                   regions: Sequence[tuple[Room, np.ndarray, float, float]]) -> ObjectNode | None:
+def _read_instance(
+    run: _Import, i: int, inst: Any, where: str, regions: Sequence[tuple[Room, np.ndarray, float, float]]
+) -> ObjectNode | None:
     """The node of object instance ``i``, or None (a problem, or a skipped broken asset, is recorded in ``run``)."""
     pose = _pose(inst, where)
     if isinstance(pose, str):
@@ -429,9 +457,14 @@ def _read_instance(run: _Import, i: int, inst: Any, where: str,
     return _object_node(run, i, template, asset, (t, q, scale), regions)
 
 
-def _object_node(run: _Import, i: int, template: str, asset: _Asset,
-                 pose: tuple[Sequence[float], Sequence[float], np.ndarray],
-                 regions: Sequence[tuple[Room, np.ndarray, float, float]]) -> ObjectNode:
+def _object_node(
+    run: _Import,
+    i: int,
+    template: str,
+    asset: _Asset,
+    pose: tuple[Sequence[float], Sequence[float], np.ndarray],
+    regions: Sequence[tuple[Room, np.ndarray, float, float]],
+) -> ObjectNode:
     """The node of a placed asset: its world box stored z up, labels, caption, room and extra fields.
 
     ``pose`` is (translation [3], rotation [4] (w, x, y, z), scale ``[3]``) in Habitat's frame (y up).
@@ -451,25 +484,44 @@ def _object_node(run: _Import, i: int, template: str, asset: _Asset,
     category, labels = _asset_labels(run, template, asset, own, row)
     caption, how = lookup_caption(template, run.captions) if run.captions else ("", "missing")
     run.caption_how[how] += 1
-    room = next((r.room_id for r, poly, lo_y, hi_y in regions
-                 if lo_y - 0.5 <= c_h[1] <= hi_y and _inside(poly, float(c_h[0]), float(c_h[2]))), None)
+    room = next(
+        (
+            r.room_id
+            for r, poly, lo_y, hi_y in regions
+            if lo_y - 0.5 <= c_h[1] <= hi_y and _inside(poly, float(c_h[0]), float(c_h[2]))
+        ),
+        None,
+    )
     extra: dict[str, Any] = {
-        "template_name": template, "glb": asset.glb.name,
+        "template_name": template,
+        "glb": asset.glb.name,
         "materials": [m.name for m in asset.info.materials if m.name],
-        "pbr": [{"name": m.name, "metallic": m.metallic, "roughness": m.roughness,
-                 "base_color": list(m.base_color)} for m in asset.info.materials],
+        "pbr": [
+            {"name": m.name, "metallic": m.metallic, "roughness": m.roughness, "base_color": list(m.base_color)}
+            for m in asset.info.materials
+        ],
     }
     if row is not None and row.get("name"):
         extra["product_name"] = row["name"]
     if row is not None and row.get("super_category"):
         extra["super_category"] = row["super_category"]
-    return ObjectNode(object_id=f"{template}@{i}", asset_id=template, category=category,
-                      labels=labels, center=center, size=size, room=room, caption=caption,
-                      short_caption=short_caption(caption) if caption else "", extra=extra)
+    return ObjectNode(
+        object_id=f"{template}@{i}",
+        asset_id=template,
+        category=category,
+        labels=labels,
+        center=center,
+        size=size,
+        room=room,
+        caption=caption,
+        short_caption=short_caption(caption) if caption else "",
+        extra=extra,
+    )
 
 
-def _asset_labels(run: _Import, template: str, asset: _Asset, own: np.ndarray,
-                  row: Mapping[str, Any] | None) -> tuple[str, dict[str, bool]]:
+def _asset_labels(
+    run: _Import, template: str, asset: _Asset, own: np.ndarray, row: Mapping[str, Any] | None
+) -> tuple[str, dict[str, bool]]:
     """(category, labels) of an asset from its semantics row, its own extent ``own`` ``[3]`` (x, y up, z) and its
     GLB's named materials; counts what it lacks in ``run.missing``."""
     category = (row or {}).get("main_category") or UNKNOWN_CATEGORY
@@ -477,14 +529,21 @@ def _asset_labels(run: _Import, template: str, asset: _Asset, own: np.ndarray,
         run.missing["semantics row"] += 1
     elif not row.get("main_category"):
         run.missing["main_category"] += 1
-    parts = tuple(attr_rules.MaterialPart(m.name, roughness=m.roughness, metallic=m.metallic,
-                                          weight=m.weight) for m in asset.info.materials if m.name)
+    parts = tuple(
+        attr_rules.MaterialPart(m.name, roughness=m.roughness, metallic=m.metallic, weight=m.weight)
+        for m in asset.info.materials
+        if m.name
+    )
     if not parts:
         run.missing["named materials"] += 1
     meta = attr_rules.AssetMeta(
-        asset_id=template, category=category, dims=(float(own[0]), float(own[2]), float(own[1])),
-        materials=parts, articulatable=(row or {}).get("articulatable"),
-        super_category=(row or {}).get("super_category") or None)
+        asset_id=template,
+        category=category,
+        dims=(float(own[0]), float(own[2]), float(own[1])),
+        materials=parts,
+        articulatable=(row or {}).get("articulatable"),
+        super_category=(row or {}).get("super_category") or None,
+    )
     labels = attr_rules.label_asset(meta)
     if category == UNKNOWN_CATEGORY:
         labels = {a: v for a, v in labels.items() if FAMILY_OF[a] not in ("fine_category", "super_category")}
@@ -513,8 +572,17 @@ def import_hssd_hab(
 
     caps = load_captions(Path(captions_file)) if captions_file is not None else None
     scenes, report = read_hssd_hab(dataset, scene_ids, semantics, caps, skip_broken, limits)
-    return write_import(scenes, out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress, dataset=Path(dataset).name)
+    return write_import(
+        scenes,
+        out,
+        report,
+        SOURCE_NAME,
+        text_encoder=text_encoder,
+        force=force,
+        append=append,
+        progress=progress,
+        dataset=Path(dataset).name,
+    )
 
 
 __all__ = [

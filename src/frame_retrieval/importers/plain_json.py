@@ -311,13 +311,20 @@ def write_memory(
             scene.arrays["text"] = np.asarray(emb, dtype=np.float32).reshape(len(texts), encoder.dim)
             scene.meta["text_encoder"] = encoder.name
     else:
-        report.notes.append("no object has a caption, so no 'text' array was written (the text encoder was not loaded).")
+        report.notes.append(
+            "no object has a caption, so no 'text' array was written (the text encoder was not loaded)."
+        )
     for scene in scenes:
         scene.meta.setdefault("text_only", "visual" not in scene.arrays)
     meta = {**dict(memory_meta), "text_encoder": report.text_encoder}
 
     where = write_scenes(
-        out, meta, scenes, force=force, append=append, progress=progress,
+        out,
+        meta,
+        scenes,
+        force=force,
+        append=append,
+        progress=progress,
         check_append=lambda store, new: _check_append_compatible(store, new, force),
     )
     report.out = where
@@ -348,8 +355,9 @@ def write_import(
     The last step of every ``import_*`` function (``meta`` e.g. ``file=`` or ``dataset=``, the input's name).
     """
     memory_meta = {"source": source, "synthetic": False, **meta}
-    return write_memory(scenes, out, report, memory_meta, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress)
+    return write_memory(
+        scenes, out, report, memory_meta, text_encoder=text_encoder, force=force, append=append, progress=progress
+    )
 
 
 # ---------------------------------------------------------------------------------------------- reading + checks
@@ -382,19 +390,28 @@ def read_text_file(path: str | Path, what: str, limits: InputLimits | None = Non
         size = p.stat().st_size
         if size > limits.max_input_bytes:
             # the refusal already ends with how to raise the limit: no second ". Fix: ..." after its full stop
-            raise InputFileError(p, str(limits.refuse("max_input_bytes", f"the {what} is too large", size)).rstrip("."),
-                                 "split the input into several files, or raise the limit as said")
+            raise InputFileError(
+                p,
+                str(limits.refuse("max_input_bytes", f"the {what} is too large", size)).rstrip("."),
+                "split the input into several files, or raise the limit as said",
+            )
         raw = p.read_bytes()
     except PermissionError:
-        raise InputFileError(p, f"the {what} cannot be read (permission denied)",
-                             "make it readable (chmod u+r) or copy it somewhere readable") from None
+        raise InputFileError(
+            p,
+            f"the {what} cannot be read (permission denied)",
+            "make it readable (chmod u+r) or copy it somewhere readable",
+        ) from None
     except OSError as exc:
         raise InputFileError(p, f"the {what} cannot be read ({exc.strerror or exc})", "check the path") from None
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise InputFileError(p, f"the {what} is not UTF-8 text: {describe_unicode_error(exc)}",
-                             "save the file as UTF-8 (JSON files are UTF-8)") from None
+        raise InputFileError(
+            p,
+            f"the {what} is not UTF-8 text: {describe_unicode_error(exc)}",
+            "save the file as UTF-8 (JSON files are UTF-8)",
+        ) from None
 
 
 def read_json_file(path: str | Path, what: str, limits: InputLimits | None = None, *, fix: str) -> Any:
@@ -411,8 +428,9 @@ def read_json_file(path: str | Path, what: str, limits: InputLimits | None = Non
         check_json_depth(text, f"the {what}", limits)
         return json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
-        raise InputFileError(p, f"the {what} is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}",
-                             fix) from None
+        raise InputFileError(
+            p, f"the {what} is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", fix
+        ) from None
     except (InputLimitError, ValueError, RecursionError) as exc:
         raise InputFileError(p, str(exc).rstrip(".") if str(exc) else "nested too deep", fix) from None
 
@@ -457,20 +475,26 @@ class _Checker:
     def err(self, where: str, what: str, fix: str) -> None:
         self.problems.append(f"{where}: {what}. Fix: {fix}")
 
-    def fields(
-        self, d: Any, allowed: tuple[str, ...], required: tuple[str, ...], where: str, kind: str
-    ) -> bool:
+    def fields(self, d: Any, allowed: tuple[str, ...], required: tuple[str, ...], where: str, kind: str) -> bool:
         if not isinstance(d, dict):
-            self.err(where, f"a {kind} must be a JSON object, got {type(d).__name__}", f"write it as {{...}} with "
-                     f"the fields {list(required)} (optional: {[f for f in allowed if f not in required]})")
+            self.err(
+                where,
+                f"a {kind} must be a JSON object, got {type(d).__name__}",
+                f"write it as {{...}} with "
+                f"the fields {list(required)} (optional: {[f for f in allowed if f not in required]})",
+            )
             return False
         ok = True
         for f in d:
             if f not in allowed:
                 close = difflib.get_close_matches(str(f), allowed, n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
-                self.err(where, f"unknown field {f!r}{hint}", f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} may only have the fields {list(allowed)}"
-                         + ("; put free-form data in 'extra'" if kind == "object" else ""))
+                self.err(
+                    where,
+                    f"unknown field {f!r}{hint}",
+                    f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} may only have the fields {list(allowed)}"
+                    + ("; put free-form data in 'extra'" if kind == "object" else ""),
+                )
                 ok = False
         for f in required:
             if f not in d:
@@ -494,8 +518,9 @@ class _Checker:
             return None
         if not all(_is_finite(x) for x in v):
             shown = [x if not isinstance(x, int) or _is_finite(x) else f"<{len(str(abs(x)))}-digit integer>" for x in v]
-            self.err(where, f"has a non-finite or out-of-range value {shown}",
-                     "use finite numbers in metres (within ±1e308)")
+            self.err(
+                where, f"has a non-finite or out-of-range value {shown}", "use finite numbers in metres (within ±1e308)"
+            )
             return None
         if size and any(x < 0 for x in v):
             self.err(where, f"has a negative extent {v!r}", "size is the (x, y, z) extent in metres and must be >= 0")
@@ -507,8 +532,11 @@ class _Checker:
 
     def labels(self, v: Any, where: str) -> dict[str, bool] | None:
         if not isinstance(v, dict):
-            self.err(where, f"must be a JSON object attribute -> true/false, got {type(v).__name__}",
-                     'write e.g. {"mat_wood": true, "size_tall": false}; leave unknown attributes out')
+            self.err(
+                where,
+                f"must be a JSON object attribute -> true/false, got {type(v).__name__}",
+                'write e.g. {"mat_wood": true, "size_tall": false}; leave unknown attributes out',
+            )
             return None
         out: dict[str, bool] = {}
         for a, val in v.items():
@@ -516,12 +544,19 @@ class _Checker:
                 try:
                     check_attribute(a)
                 except ValueError as e:
-                    self.err(where, str(e).rstrip("."), "use vocabulary attribute names (frame_retrieval.vocab."
-                             "ATTRIBUTES, listed in docs/importers.md) as label keys")
+                    self.err(
+                        where,
+                        str(e).rstrip("."),
+                        "use vocabulary attribute names (frame_retrieval.vocab."
+                        "ATTRIBUTES, listed in docs/importers.md) as label keys",
+                    )
                 continue
             if not isinstance(val, bool):
-                self.err(f"{where}[{a!r}]", f"must be true or false, got {val!r}",
-                         "write known labels as true/false and leave unknown attributes out")
+                self.err(
+                    f"{where}[{a!r}]",
+                    f"must be true or false, got {val!r}",
+                    "write known labels as true/false and leave unknown attributes out",
+                )
                 continue
             out[a] = val
         return out
@@ -554,8 +589,11 @@ class _Checker:
             sid = self.string(doc["scene_id"], f"{where}.scene_id")
         if sid is not None:
             if not _SCENE_ID_RE.match(sid):
-                self.err(f"{where}.scene_id", f"{sid!r} is not a safe file name",
-                         "use letters, digits, '_', '-' and '.' only (not starting with '.' or '-')")
+                self.err(
+                    f"{where}.scene_id",
+                    f"{sid!r} is not a safe file name",
+                    "use letters, digits, '_', '-' and '.' only (not starting with '.' or '-')",
+                )
             elif sid in seen_scenes:
                 self.err(f"{where}.scene_id", f"duplicate scene id {sid!r}", "scene ids must be unique in an import")
             seen_scenes.add(sid)
@@ -592,13 +630,18 @@ class _Checker:
         visuals: list[list[float] | None] = []
         object_ids: set[str] = set()
         if not isinstance(raw_objects, list):
-            self.err(f"{where}.objects", f"must be a list of object dicts, got {type(raw_objects).__name__}",
-                     'write "objects": [{"object_id": ..., "category": ..., "center": [x, y, z], "size": [x, y, z]}]')
+            self.err(
+                f"{where}.objects",
+                f"must be a list of object dicts, got {type(raw_objects).__name__}",
+                'write "objects": [{"object_id": ..., "category": ..., "center": [x, y, z], "size": [x, y, z]}]',
+            )
             raw_objects = []
         if len(raw_objects) > self.limits.max_elements:
-            self.err(f"{where}.objects", str(self.limits.refuse("max_elements", "lists too many objects",
-                                                                 len(raw_objects))).rstrip("."),
-                     "split the scene, or raise the limit")
+            self.err(
+                f"{where}.objects",
+                str(self.limits.refuse("max_elements", "lists too many objects", len(raw_objects))).rstrip("."),
+                "split the scene, or raise the limit",
+            )
             raw_objects = []
         for j, o in enumerate(raw_objects):
             node, vis = self.object(o, f"{where}.objects[{j}]", sid, room_ids, object_ids)
@@ -631,8 +674,11 @@ class _Checker:
                 continue
             bad = [x for x in (subj, obj) if x not in object_ids]
             if bad:
-                self.err(ew, f"refers to unknown object id(s) {bad}",
-                         "use object_ids of objects in the same scene (check the spelling)")
+                self.err(
+                    ew,
+                    f"refers to unknown object id(s) {bad}",
+                    "use object_ids of objects in the same scene (check the spelling)",
+                )
                 continue
             edges.append(Edge(subj, rel, obj))
         return edges
@@ -648,8 +694,11 @@ class _Checker:
             oid = self.string(o["object_id"], f"{where}.object_id")
         if oid is not None:
             if oid in object_ids:
-                self.err(f"{where}.object_id", f"duplicate object id {oid!r}",
-                         "object ids must be unique within a scene; rename one of them")
+                self.err(
+                    f"{where}.object_id",
+                    f"duplicate object id {oid!r}",
+                    "object ids must be unique within a scene; rename one of them",
+                )
             object_ids.add(oid)
             where = f"{where} (object_id {oid!r})"
         if not self.fields(o, OBJECT_FIELDS, OBJECT_REQUIRED, where, "object") and not isinstance(o, dict):
@@ -657,13 +706,18 @@ class _Checker:
         category = self.string(o.get("category"), f"{where}.category") if "category" in o else None
         asset_id = self.string(o["asset_id"], f"{where}.asset_id") if "asset_id" in o else None
         caption = self.string(o["caption"], f"{where}.caption", nonempty=False) if "caption" in o else ""
-        short = self.string(o["short_caption"], f"{where}.short_caption", nonempty=False) if "short_caption" in o else ""
+        short = (
+            self.string(o["short_caption"], f"{where}.short_caption", nonempty=False) if "short_caption" in o else ""
+        )
         center = self.vec3(o["center"], f"{where}.center", size=False) if "center" in o else None
         size = self.vec3(o["size"], f"{where}.size", size=True) if "size" in o else None
         room = o.get("room")
         if room is not None and self.string(room, f"{where}.room") is not None and str(room) not in room_ids:
-            self.err(f"{where}.room", f"refers to room {room!r}, which the scene does not declare "
-                     f"(declared: {sorted(room_ids) or 'none'})", "add the room to the scene's 'rooms' or set null")
+            self.err(
+                f"{where}.room",
+                f"refers to room {room!r}, which the scene does not declare (declared: {sorted(room_ids) or 'none'})",
+                "add the room to the scene's 'rooms' or set null",
+            )
         materials = self._materials(o.get("materials"), f"{where}.materials")
         explicit = self.labels(o["labels"], f"{where}.labels") if "labels" in o else None
         extra = o.get("extra", {})
@@ -700,8 +754,11 @@ class _Checker:
         if materials is not None and not (
             isinstance(materials, list) and all(isinstance(m, str) and m.strip() for m in materials)
         ):
-            self.err(where, f"must be a list of non-empty material names, got {materials!r}",
-                     'write e.g. ["oak wood", "brushed steel"]; leave it out when unknown')
+            self.err(
+                where,
+                f"must be a list of non-empty material names, got {materials!r}",
+                'write e.g. ["oak wood", "brushed steel"]; leave it out when unknown',
+            )
             return None
         return materials
 
@@ -711,8 +768,11 @@ class _Checker:
         if visual is not None and not (
             isinstance(visual, list) and visual and all(_is_number(x) and _is_finite(x) for x in visual)
         ):
-            self.err(where, "must be a non-empty list of finite numbers (the object's image embedding)",
-                     "write it as [0.12, -0.03, ...] or leave it out for every object")
+            self.err(
+                where,
+                "must be a non-empty list of finite numbers (the object's image embedding)",
+                "write it as [0.12, -0.03, ...] or leave it out for every object",
+            )
             return None
         return visual
 
@@ -739,7 +799,9 @@ def _scene_docs(path: Path, limits: InputLimits | None = None) -> list[tuple[Any
                 out.append((doc, str(f)))
         return out
     if not path.is_file():
-        raise FileNotFoundError(f"Scene-graph file {path} does not exist; pass --file SCENES.json (or .jsonl, or a folder).")
+        raise FileNotFoundError(
+            f"Scene-graph file {path} does not exist; pass --file SCENES.json (or .jsonl, or a folder)."
+        )
     text = _read_scene_text(path, limits)
     if path.suffix.lower() == ".jsonl":
         docs = []
@@ -756,8 +818,11 @@ def _top_level(doc: Any, prefix: str, source: str) -> list[tuple[Any, str]]:
     c = _Checker()
     where = prefix or "top level"
     if c.fields(doc, TOP_FIELDS, TOP_FIELDS, where, "scene-graph document") and not isinstance(doc["scenes"], list):
-        c.err(f"{where}.scenes", f"must be a list of scene objects, got {type(doc['scenes']).__name__}",
-              'write {"scenes": [{"scene_id": ..., "objects": [...]}]}')
+        c.err(
+            f"{where}.scenes",
+            f"must be a list of scene objects, got {type(doc['scenes']).__name__}",
+            'write {"scenes": [{"scene_id": ..., "objects": [...]}]}',
+        )
     if c.problems:
         raise SceneGraphFormatError(source, c.problems)
     sep = ": " if prefix else ""
@@ -793,8 +858,11 @@ def read_scene_graphs(path: str | Path, limits: InputLimits | None = None) -> tu
     if not docs:
         c.err("scenes", "is empty", "give at least one scene")
     elif parsed and not c.problems and not any(s.n_objects for s, _, _ in parsed):
-        c.err("scenes", f"hold no objects ({len(parsed)} scene(s), 0 objects), so there is nothing to import",
-              "give every scene its 'objects' (a scene memory without objects cannot be queried)")
+        c.err(
+            "scenes",
+            f"hold no objects ({len(parsed)} scene(s), 0 objects), so there is nothing to import",
+            "give every scene its 'objects' (a scene memory without objects cannot be queried)",
+        )
     # visual: all or nothing, one length
     with_vis = [(s, w, v) for s, vs, w in parsed for v in vs if v is not None]
     if with_vis:
@@ -804,11 +872,17 @@ def read_scene_graphs(path: str | Path, limits: InputLimits | None = None) -> tu
             for o, v in zip(scene.objects, visuals, strict=True):
                 ow = f"{where} (scene_id {scene.scene_id!r}): object_id {o.object_id!r}.visual"
                 if v is None:
-                    c.err(ow, "is missing while other objects give one",
-                          "give every object of every scene a 'visual' embedding, or none of them")
+                    c.err(
+                        ow,
+                        "is missing while other objects give one",
+                        "give every object of every scene a 'visual' embedding, or none of them",
+                    )
                 elif len(v) != dim:
-                    c.err(ow, f"has {len(v)} numbers, the other objects {dim}",
-                          "all visual embeddings must have the same length (one image encoder)")
+                    c.err(
+                        ow,
+                        f"has {len(v)} numbers, the other objects {dim}",
+                        "all visual embeddings must have the same length (one image encoder)",
+                    )
     if c.problems:
         raise SceneGraphFormatError(str(path), c.problems)
     scenes = []
@@ -843,8 +917,17 @@ def import_scene_graphs(
     """
     scenes, n_explicit = read_scene_graphs(path, limits)
     report = ImportReport(source=SOURCE_NAME, explicit_labels=n_explicit)
-    return write_import(scenes, out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress, file=Path(path).name)
+    return write_import(
+        scenes,
+        out,
+        report,
+        SOURCE_NAME,
+        text_encoder=text_encoder,
+        force=force,
+        append=append,
+        progress=progress,
+        file=Path(path).name,
+    )
 
 
 __all__ = [

@@ -57,11 +57,15 @@ PLACE_TYPES = ("PlaceNodeAttributes", "Place2dNodeAttributes")
 #: The relation stored for an edge between two objects (Spark-DSG edges have no relation name).
 OBJECT_EDGE_RELATION = "connected"
 
-_SHAPE_FIX = ('a Spark-DSG export is {"nodes": [{"id", "layer", "attributes"}, ...], "edges": [{"source", '
-              '"target"}, ...]}; save the graph from Hydra / spark_dsg with a .json file name')
-_LABEL_FIX = ("write the label map as JSON {\"5\": \"chair\", ...}, a list [{\"label\": 5, \"name\": \"chair\"}, ...], "
-              "a CSV with columns label,name (or id,name), or Hydra's label-space YAML with label_names "
-              "(see docs/importers.md)")
+_SHAPE_FIX = (
+    'a Spark-DSG export is {"nodes": [{"id", "layer", "attributes"}, ...], "edges": [{"source", '
+    '"target"}, ...]}; save the graph from Hydra / spark_dsg with a .json file name'
+)
+_LABEL_FIX = (
+    'write the label map as JSON {"5": "chair", ...}, a list [{"label": 5, "name": "chair"}, ...], '
+    "a CSV with columns label,name (or id,name), or Hydra's label-space YAML with label_names "
+    "(see docs/importers.md)"
+)
 
 
 def node_symbol(node_id: int) -> str:
@@ -80,8 +84,9 @@ def _label_entries(doc: Any, where: str) -> list[tuple[Any, Any]]:
         out = []
         for n, e in enumerate(doc):
             if not isinstance(e, dict) or "name" not in e or not ({"label", "id"} & set(e)):
-                raise ValueError(f"{where}: entry [{n}] is {e!r}, not {{\"label\": <int>, \"name\": <text>}}. "
-                                 f"Fix: {_LABEL_FIX}.")
+                raise ValueError(
+                    f'{where}: entry [{n}] is {e!r}, not {{"label": <int>, "name": <text>}}. Fix: {_LABEL_FIX}.'
+                )
             out.append((e.get("label", e.get("id")), e["name"]))
         return out
     raise ValueError(f"{where}: holds a {type(doc).__name__}. Fix: {_LABEL_FIX}.")
@@ -111,8 +116,10 @@ def load_label_map(path: str | Path, limits: InputLimits | None = None) -> dict[
         try:
             import yaml
         except ImportError:
-            raise ValueError(f"{where}: reading YAML needs PyYAML (pip install pyyaml). Fix: install it, or convert "
-                             "the label_names list to JSON.") from None
+            raise ValueError(
+                f"{where}: reading YAML needs PyYAML (pip install pyyaml). Fix: install it, or convert "
+                "the label_names list to JSON."
+            ) from None
         try:
             doc = yaml.safe_load(text)
         except yaml.YAMLError as e:
@@ -146,11 +153,14 @@ def load_label_map(path: str | Path, limits: InputLimits | None = None) -> dict[
         if label is None:
             raise ValueError(f"{where}: {key!r} is not an integer semantic label. Fix: {_LABEL_FIX}.")
         if not isinstance(name, str) or not name.strip():
-            raise ValueError(f"{where}: label {label} has the name {name!r}; names must be non-empty text. "
-                             f"Fix: {_LABEL_FIX}.")
+            raise ValueError(
+                f"{where}: label {label} has the name {name!r}; names must be non-empty text. Fix: {_LABEL_FIX}."
+            )
         if label in out and out[label] != name.strip():
-            raise ValueError(f"{where}: label {label} is named twice ({out[label]!r} and {name.strip()!r}). "
-                             "Fix: keep one name per label.")
+            raise ValueError(
+                f"{where}: label {label} is named twice ({out[label]!r} and {name.strip()!r}). "
+                "Fix: keep one name per label."
+            )
         out[label] = name.strip()
     if not out:
         raise ValueError(f"{where}: holds no label. Fix: {_LABEL_FIX}.")
@@ -197,7 +207,9 @@ def _box(bb: Any) -> tuple[tuple[float, float, float], tuple[float, float, float
     return (center[0], center[1], center[2]), (size[0], size[1], size[2])
 
 
-def _rotated_extent(dims: tuple[float, float, float], q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+def _rotated_extent(
+    dims: tuple[float, float, float], q: tuple[float, float, float, float]
+) -> tuple[float, float, float]:
     """Axis-aligned extent of a box of extent ``dims`` rotated by the unit quaternion ``q`` (w, x, y, z)."""
     w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
@@ -241,20 +253,31 @@ def read_spark_dsg(
     c = _Checker(limits)
     graph = _read_graph(_load_graph(p, limits), c)
     if not graph.objects and not c.problems:
-        c.err(p.name, f"has no object node (node types: {dict(graph.types)})",
-              "export a graph with an objects layer (ObjectNodeAttributes nodes); nothing would be queryable")
+        c.err(
+            p.name,
+            f"has no object node (node types: {dict(graph.types)})",
+            "export a graph with an objects layer (ObjectNodeAttributes nodes); nothing would be queryable",
+        )
     labels = dict(labels or {})
     rooms = [Room(node_symbol(rid), UNKNOWN_CATEGORY) for rid, _ in graph.room_nodes]
     nodes, unmapped, no_label, skipped = _object_nodes(graph, sid, labels)
     kept = {int(o.extra["dsg_id"]) for o in nodes}
-    edges = [Edge(node_symbol(s), OBJECT_EDGE_RELATION, node_symbol(t)) for s, t in graph.edge_pairs
-             if s in kept and t in kept]
+    edges = [
+        Edge(node_symbol(s), OBJECT_EDGE_RELATION, node_symbol(t))
+        for s, t in graph.edge_pairs
+        if s in kept and t in kept
+    ]
     if c.problems:
         raise SceneGraphFormatError(str(p), c.problems)
     if not nodes:
         why = ", ".join(f"{k} ({v})" for k, v in skipped.items())
-        raise SceneGraphFormatError(str(p), [f"none of its {len(graph.objects)} object nodes has a usable bounding box "
-                                             f"({why}). Fix: export the graph after Hydra has fitted object boxes"])
+        raise SceneGraphFormatError(
+            str(p),
+            [
+                f"none of its {len(graph.objects)} object nodes has a usable bounding box "
+                f"({why}). Fix: export the graph after Hydra has fitted object boxes"
+            ],
+        )
     report = ImportReport(source=SOURCE_NAME)
     report.skipped = dict(skipped)
     missing: dict[str, int] = {"caption (Hydra objects carry no text)": len(nodes)}
@@ -262,9 +285,13 @@ def read_spark_dsg(
         missing["label-map entry"] = sum(unmapped.values()) + no_label
     report.missing = missing
     _add_notes(report, graph, labels, unmapped, no_label, nodes, rooms, edges)
-    scene = Scene(sid, objects=nodes, edges=edges, rooms=rooms,
-                  meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": "z",
-                        "label_map": bool(labels)})
+    scene = Scene(
+        sid,
+        objects=nodes,
+        edges=edges,
+        rooms=rooms,
+        meta={"source": SOURCE_NAME, "synthetic": False, "file": p.name, "up_axis": "z", "label_map": bool(labels)},
+    )
     return scene, report
 
 
@@ -275,15 +302,30 @@ def _load_graph(p: Path, limits: InputLimits) -> dict[str, Any]:
         SceneGraphFormatError: not a Spark-DSG graph (what the file holds is named).
         InputLimitError: more nodes and edges than ``limits.max_elements``.
     """
-    doc = read_json_file(p, "Spark-DSG file", limits,
-                         fix="pass the JSON file written by Spark-DSG (DynamicSceneGraph.save(path) with a .json name)")
-    if not isinstance(doc, dict) or not isinstance(doc.get("nodes"), list) or not isinstance(doc.get("edges", []), list):
-        got = (f"a JSON {type(doc).__name__}" if not isinstance(doc, dict)
-               else f"keys {sorted(doc)[:12]}" if "nodes" not in doc else "'nodes' or 'edges' that is not a list")
+    doc = read_json_file(
+        p,
+        "Spark-DSG file",
+        limits,
+        fix="pass the JSON file written by Spark-DSG (DynamicSceneGraph.save(path) with a .json name)",
+    )
+    if (
+        not isinstance(doc, dict)
+        or not isinstance(doc.get("nodes"), list)
+        or not isinstance(doc.get("edges", []), list)
+    ):
+        got = (
+            f"a JSON {type(doc).__name__}"
+            if not isinstance(doc, dict)
+            else f"keys {sorted(doc)[:12]}"
+            if "nodes" not in doc
+            else "'nodes' or 'edges' that is not a list"
+        )
         raise SceneGraphFormatError(str(p), [f"not a Spark-DSG graph (found {got}). Fix: {_SHAPE_FIX}"])
     nodes_doc: list[Any] = doc["nodes"]
     if len(nodes_doc) + len(doc.get("edges", [])) > limits.max_elements:
-        raise limits.refuse("max_elements", f"{p}: too many nodes and edges", len(nodes_doc) + len(doc.get("edges", [])))
+        raise limits.refuse(
+            "max_elements", f"{p}: too many nodes and edges", len(nodes_doc) + len(doc.get("edges", []))
+        )
     return doc
 
 
@@ -333,8 +375,11 @@ def _read_graph(doc: Mapping[str, Any], c: _Checker) -> _Graph:
     for n, e in enumerate(doc.get("edges", [])):
         s, t = (e.get("source"), e.get("target")) if isinstance(e, dict) else (None, None)
         if not (isinstance(s, int) and isinstance(t, int)) or s not in g.kinds or t not in g.kinds:
-            c.err(f"edges[{n}]", f"must join two node ids of the file, got source {s!r} and target {t!r}",
-                  "check that the file is complete (edges name nodes by their 'id')")
+            c.err(
+                f"edges[{n}]",
+                f"must join two node ids of the file, got source {s!r} and target {t!r}",
+                "check that the file is complete (edges name nodes by their 'id')",
+            )
             continue
         g.adj[s].add(t)
         g.adj[t].add(s)
@@ -367,42 +412,72 @@ def _object_nodes(
         elif name is None:
             unmapped[sem] += 1
         category = name or UNKNOWN_CATEGORY
-        obj_labels = (derive_labels(category, size, None, None, asset_id=key) if name
-                      else _size_labels_only(size, key))
+        obj_labels = derive_labels(category, size, None, None, asset_id=key) if name else _size_labels_only(size, key)
         room = _room_of(nid, g.adj, g.kinds, room_ids)
         extra: dict[str, Any] = {"dsg_id": nid, "semantic_label": sem}
         if isinstance(attrs.get("name"), str) and attrs["name"]:
             extra["dsg_name"] = attrs["name"]
         if isinstance(attrs.get("color"), list):
             extra["color"] = attrs["color"]
-        nodes.append(ObjectNode(object_id=key, asset_id=f"{sid}:{key}", category=category, labels=obj_labels,
-                                center=center, size=size, room=node_symbol(room) if room is not None else None,
-                                caption="", short_caption=name or "", extra=extra))
+        nodes.append(
+            ObjectNode(
+                object_id=key,
+                asset_id=f"{sid}:{key}",
+                category=category,
+                labels=obj_labels,
+                center=center,
+                size=size,
+                room=node_symbol(room) if room is not None else None,
+                caption="",
+                short_caption=name or "",
+                extra=extra,
+            )
+        )
     return nodes, unmapped, no_label, skipped
 
 
-def _add_notes(report: ImportReport, g: _Graph, labels: Mapping[int, str], unmapped: Counter[int], no_label: int,
-               nodes: list[ObjectNode], rooms: list[Room], edges: list[Edge]) -> None:
+def _add_notes(
+    report: ImportReport,
+    g: _Graph,
+    labels: Mapping[int, str],
+    unmapped: Counter[int],
+    no_label: int,
+    nodes: list[ObjectNode],
+    rooms: list[Room],
+    edges: list[Edge],
+) -> None:
     """The summary's notes: label map, captions, node types and rooms, edges by the node types they join."""
     pair_kinds: Counter[str] = Counter()
     for s, t in g.edge_pairs:
         a, b = sorted((g.kinds[s] or "?", g.kinds[t] or "?"))
         pair_kinds[f"{a.removesuffix('NodeAttributes')}-{b.removesuffix('NodeAttributes')}"] += 1
     if not labels:
-        report.notes.append("no label map (--labels): every category is unknown, so only size labels are set and the "
-                            "'text' array is not written. Pass --labels MAP (semantic label -> name).")
+        report.notes.append(
+            "no label map (--labels): every category is unknown, so only size labels are set and the "
+            "'text' array is not written. Pass --labels MAP (semantic label -> name)."
+        )
     if unmapped:
-        report.notes.append("semantic labels without a label-map entry (category 'unknown', category labels left "
-                            "unknown): " + ", ".join(f"{k} x{v}" for k, v in sorted(unmapped.items())))
+        report.notes.append(
+            "semantic labels without a label-map entry (category 'unknown', category labels left "
+            "unknown): " + ", ".join(f"{k} x{v}" for k, v in sorted(unmapped.items()))
+        )
     if no_label:
         report.notes.append(f"{no_label} object(s) have no integer semantic_label.")
-    report.notes.append(f"no captions: Hydra objects carry no text; the short caption is the label name"
-                        f"{'' if labels else ' (none without a label map)'}, so the 'text' array encodes names only.")
-    report.notes.append(f"node types: {dict(g.types)}; {len(rooms)} room(s) with unknown room types; "
-                        f"{sum(1 for o in nodes if o.room)} of {len(nodes)} objects placed in a room.")
-    report.notes.append(f"edges: {len(edges)} object-object kept as '{OBJECT_EDGE_RELATION}'; by node types "
-                        + ", ".join(f"{k} {v}" for k, v in sorted(pair_kinds.items())) + " (others used for rooms only)."
-                        if pair_kinds else "edges: the file has none.")
+    report.notes.append(
+        f"no captions: Hydra objects carry no text; the short caption is the label name"
+        f"{'' if labels else ' (none without a label map)'}, so the 'text' array encodes names only."
+    )
+    report.notes.append(
+        f"node types: {dict(g.types)}; {len(rooms)} room(s) with unknown room types; "
+        f"{sum(1 for o in nodes if o.room)} of {len(nodes)} objects placed in a room."
+    )
+    report.notes.append(
+        f"edges: {len(edges)} object-object kept as '{OBJECT_EDGE_RELATION}'; by node types "
+        + ", ".join(f"{k} {v}" for k, v in sorted(pair_kinds.items()))
+        + " (others used for rooms only)."
+        if pair_kinds
+        else "edges: the file has none."
+    )
 
 
 def _room_of(nid: int, adj: Mapping[int, set[int]], kinds: Mapping[int, str], room_ids: set[int]) -> int | None:
@@ -440,8 +515,9 @@ def import_spark_dsg(
     limits = limits or InputLimits.from_env()
     labels = load_label_map(labels_file, limits) if labels_file is not None else None
     scene, report = read_spark_dsg(path, labels, scene_id, limits)
-    return write_import([scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append,
-                        progress=progress)
+    return write_import(
+        [scene], out, report, SOURCE_NAME, text_encoder=text_encoder, force=force, append=append, progress=progress
+    )
 
 
 __all__ = [
