@@ -879,6 +879,18 @@ CGJ_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[st
     "edge without relationship": (
         lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": 3, "object_2_id": 7}}),
         ["relationship: must be a non-empty string"], []),
+    "edge id a list": (
+        lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": [3], "object_2_id": 7, "relationship": "near"}}),
+        ["['edge_0'].object_1_id: must be an object's id (a number or a string), got a JSON list [3]",
+         "Fix: use the 'id' values"], []),
+    "edge id an object": (
+        lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": 3, "object_2_id": {"id": 7},
+                                                    "relationship": "near"}}),
+        ["object_2_id: must be an object's id (a number or a string), got a JSON dict"], []),
+    "bbox_volume beyond the float range": (
+        lambda env: _cg_json(env, lambda d: _set(d, ["object_2", "bbox_volume"], 10**400)),
+        ["object_2.bbox_volume: is non-finite or out of range (a 401-digit integer)",
+         "Fix: give the box volume in cubic metres as a finite number"], []),
     "--captions with an obj_json": (lambda env: _cg_json(env), ["--captions is for pickle maps"],
                                     ["--captions", "CAPTIONS"]),
     "--file and --pkl": (lambda env: _cg_json(env), ["give the map once"], ["--pkl", "PKL"]),

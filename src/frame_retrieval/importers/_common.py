@@ -40,4 +40,10 @@ def is_number(x: object) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
-__all__ = ["check_scene_id", "default_scene_id", "is_number"]
+def shown_number(x: int | float) -> str:
+    """A number for a message: its repr, but a long integer (``10**400``) as ``a 401-digit integer``."""
+    text = repr(x)
+    return f"a {len(str(abs(x)))}-digit integer" if isinstance(x, int) and len(text) > 24 else text
+
+
+__all__ = ["check_scene_id", "default_scene_id", "is_number", "shown_number"]

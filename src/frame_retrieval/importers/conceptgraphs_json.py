@@ -28,11 +28,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from frame_retrieval.importers._common import check_scene_id, default_scene_id, is_number
+from frame_retrieval.importers._common import check_scene_id, default_scene_id, is_number, shown_number
 from frame_retrieval.importers.plain_json import (
     ImportReport,
     SceneGraphFormatError,
     _Checker,
+    _is_finite,
     derive_labels,
     read_json_file,
     write_import,
@@ -169,7 +170,13 @@ def _read_objects(
             extra["conceptgraphs_id"] = cg_id
             by_cg_id[cg_id] = key
         vol = obj.get("bbox_volume")
-        if isinstance(vol, int | float) and not isinstance(vol, bool):
+        if is_number(vol) and not _is_finite(vol):
+            c.err(
+                f"{key}.bbox_volume",
+                f"is non-finite or out of range ({shown_number(vol)})",
+                "give the box volume in cubic metres as a finite number (within ±1e308), or leave it out",
+            )
+        elif is_number(vol):
             extra["bbox_volume"] = float(vol)
         nodes.append(
             ObjectNode(
@@ -279,9 +286,17 @@ def _read_edges(
         if not isinstance(e, dict):
             c.err(where, f"must be a JSON object, got {type(e).__name__}", "write each edge as {...}")
             continue
-        ends = []
+        ends: list[str | None] = []
         for f in ("object_1_id", "object_2_id"):
             v = e.get(f)
+            if isinstance(v, list | dict):
+                c.err(
+                    f"{where}.{f}",
+                    f"must be an object's id (a number or a string), got a JSON {type(v).__name__} {v!r:.60}",
+                    "use the 'id' values of the obj_json file (check that both files are from the same run)",
+                )
+                ends.append(None)
+                continue
             oid = by_cg_id.get(v) if v is not None else None
             if oid is None and isinstance(v, str) and v in keys:
                 oid = v
