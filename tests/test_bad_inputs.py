@@ -829,6 +829,13 @@ SPARK_CASES: dict[str, tuple[Callable[[dict[str, Path]], tuple[Path, list[str]]]
                                      ["entry [0]", "not {\"label\": <int>, \"name\": <text>}"]),
     "label map missing": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
                                        ["--labels", str(env["bad"] / "nope.json")]), ["nope.json", "does not exist"]),
+    "rotation beyond the float range": (
+        lambda env: (_dsg(env, {"nodes": [_set(json.loads(json.dumps(_DSG_OBJ)), ["attributes", "bounding_box"],
+                                               {"dimensions": [1, 1, 1], "world_P_center": [0, 0, 0],
+                                                "world_R_center": {"w": 1, "x": 0, "y": 10**400, "z": 0}})],
+                                "edges": []}), []),
+        ["none of its 1 object nodes has a usable bounding box", "world_R_center has a non-finite or out-of-range",
+         "quaternion w, x, y, z of finite numbers", "Fix:"]),
 }
 
 

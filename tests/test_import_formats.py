@@ -139,6 +139,28 @@ def test_spark_dsg_synthetic_graph_edges_and_oriented_boxes(tmp_path: Path) -> N
     assert (sofa.room, table.room) == (None, "R2")
 
 
+def test_spark_dsg_box_with_an_out_of_range_rotation_is_skipped_and_counted(tmp_path: Path) -> None:
+    """A world_R_center component beyond the float range (10**400) makes that object's box unusable, like a
+    non-finite min/max: the object is skipped with the reason in the summary, the other objects import."""
+    o = lambda i: (ord("O") << 56) | i  # noqa: E731
+    box = {"dimensions": [2.0, 1.0, 0.5], "world_P_center": [0, 0, 0.25], "world_R_center": {"w": 10**400, "x": 0,
+                                                                                              "y": 0, "z": 0}}
+    doc = {"nodes": [
+        {"id": o(0), "layer": 2, "attributes": {"type": "ObjectNodeAttributes", "semantic_label": 1,
+                                                "bounding_box": box}},
+        {"id": o(1), "layer": 2, "attributes": {"type": "ObjectNodeAttributes", "semantic_label": 1,
+                                                "bounding_box": {"min": [1, 1, 0], "max": [1.5, 1.5, 1]}}},
+    ], "edges": []}
+    f = tmp_path / "g.json"
+    f.write_text(json.dumps(doc))
+    r = _run(["import", "spark-dsg", "--file", str(f), "--out", str(tmp_path / "m"), "--text-encoder", ENC, "--json"])
+    rep = json.loads(r.output)
+    assert _scene(tmp_path / "m", "g").object_ids == ["O1"]
+    (reason, n), = rep["skipped"].items()
+    assert n == 1 and "world_R_center" in reason and "out-of-range" in reason
+    assert "quaternion w, x, y, z of finite numbers" in reason
+
+
 # ---------------------------------------------------------------------------------------------- ConceptGraphs JSON
 def test_conceptgraphs_obj_json_with_sibling_edges(tmp_path: Path) -> None:
     f = write_cg_json(tmp_path / "exp")

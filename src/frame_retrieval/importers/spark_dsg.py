@@ -38,6 +38,7 @@ from frame_retrieval.importers.plain_json import (
     ImportReport,
     SceneGraphFormatError,
     _Checker,
+    _is_finite,
     derive_labels,
     read_json_file,
     read_text_file,
@@ -200,6 +201,11 @@ def _box(bb: Any) -> tuple[tuple[float, float, float], tuple[float, float, float
         q = bb.get("world_R_center")
         size = dims
         if isinstance(q, dict) and all(is_number(q.get(k)) for k in "wxyz"):
+            if not all(_is_finite(q[k]) for k in "wxyz"):
+                return (
+                    "bounding_box world_R_center has a non-finite or out-of-range value "
+                    "(it must be a quaternion w, x, y, z of finite numbers)"
+                )
             size = _rotated_extent(dims, (float(q["w"]), float(q["x"]), float(q["y"]), float(q["z"])))
         center = c
     if max(size) <= 0:
