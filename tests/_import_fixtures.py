@@ -4,10 +4,12 @@ and a ConceptGraphs obj_json / edge_json pair (the shapes follow the public expo
 from __future__ import annotations
 
 import json
+import struct
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from frame_retrieval.importers.glb import write_glb
+from frame_retrieval.importers.glb import CHUNK_JSON, GLB_MAGIC, write_glb
 
 #: Three assets: (template, GLB boxes (lo, hi, material index) in the asset's frame, y up, materials).
 HAB_ASSETS: dict[str, tuple[list[tuple[list[float], list[float], int]], list[dict[str, Any]]]] = {
@@ -107,3 +109,17 @@ def write_cg_json(folder: Path, suffix: str = "r_mapping", edges: bool = True) -
     if edges:
         (folder / f"edge_json_{suffix}.json").write_text(json.dumps(cg_edges(), indent=2))
     return p
+
+
+def edit_glb_json(path: Path, change: Callable[[dict[str, Any]], Any]) -> Path:
+    """Rewrite the JSON chunk of the GLB at ``path`` (``change`` edits the glTF document in place), keeping its BIN
+    chunk byte for byte; returns ``path``."""
+    data = path.read_bytes()
+    (json_len,) = struct.unpack_from("<I", data, 12)
+    gltf = json.loads(data[20 : 20 + json_len])
+    change(gltf)
+    js = json.dumps(gltf).encode()
+    js += b" " * (-len(js) % 4)
+    body = struct.pack("<II", len(js), CHUNK_JSON) + js + data[20 + json_len :]
+    path.write_bytes(struct.pack("<III", GLB_MAGIC, 2, 12 + len(body)) + body)
+    return path

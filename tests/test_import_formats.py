@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from tests._import_fixtures import HAB_ASSETS, HAB_CAPTIONS, build_hssd_hab, write_cg_json
+from tests._import_fixtures import HAB_ASSETS, HAB_CAPTIONS, build_hssd_hab, edit_glb_json, write_cg_json
 from tests.shared_data import SHARED_DATA
 from typer.testing import CliRunner
 
@@ -210,6 +210,67 @@ def test_glb_reader_bounds_materials_and_node_transforms(tmp_path: Path) -> None
     bad.write_bytes(f.read_bytes()[:40])
     with pytest.raises(GlbError, match="truncated"):
         read_glb(bad)
+
+
+#: A malformed glTF field -> (min/max on the POSITION accessors?, where, value, words the GlbError must hold).
+GLB_BAD_FIELDS: dict[str, tuple[bool, list[Any], Any, list[str]]] = {
+    "scene nodes not a list": (True, ["scenes", 0, "nodes"], 5,
+                               ["scenes[0].nodes must be a list of root node indices", "got 5"]),
+    "node children not a list": (True, ["nodes", 0, "children"], 2.5,
+                                 ["nodes[0].children must be a list of child node indices", "got 2.5"]),
+    "primitives not a list": (True, ["meshes", 0, "primitives"], -1, ["meshes[0].primitives must be a list", "got -1"]),
+    "attributes not an object": (True, ["meshes", 0, "primitives", 0, "attributes"], [1, 2, 3],
+                                 ["meshes[0].primitives[0].attributes must be a JSON object", '{"POSITION": 0}',
+                                  "got [1, 2, 3]"]),
+    "attributes a string": (True, ["meshes", 0, "primitives", 0, "attributes"], "x",
+                            ["primitives[0].attributes must be a JSON object", "got 'x'"]),
+    "count a list": (True, ["accessors", 0, "count"], [1, 2, 3],
+                     ["POSITION accessor's count (its number of vertices) must be a 64-bit integer", "got [1, 2, 3]"]),
+    "count a string": (True, ["accessors", 0, "count"], "x", ["accessor's count", "must be a 64-bit integer", "'x'"]),
+    "count beyond 64 bits": (True, ["accessors", 0, "count"], 10**400, ["accessor's count", "a 401-digit integer"]),
+    "count null, no min/max": (False, ["accessors", 0, "count"], None, ["accessor's count", "integer >= 0", "None"]),
+    "count negative, no min/max": (False, ["accessors", 0, "count"], -1, ["accessor's count", "integer >= 0", "got -1"]),
+    "bufferViews not a list": (False, ["bufferViews"], 5, ["bufferViews must be a list of buffer views", "got 5"]),
+    "bufferViews a string": (False, ["bufferViews"], "x", ["bufferViews must be a list", "got 'x'"]),
+    "buffer view not an object": (False, ["bufferViews", 0], None, ["bufferViews[0] must be a JSON object", "got None"]),
+    "byteOffset not a number": (False, ["bufferViews", 0, "byteOffset"], [],
+                                ["bufferViews[0].byteOffset must be a 64-bit integer", "got []"]),
+    "byteStride a string": (False, ["bufferViews", 0, "byteStride"], "x", ["bufferViews[0].byteStride", "got 'x'"]),
+}
+
+
+def _set_in(doc: Any, where: list[Any], value: Any) -> None:
+    for k in where[:-1]:
+        doc = doc[k]
+    doc[where[-1]] = value
+
+
+@pytest.mark.parametrize("case", list(GLB_BAD_FIELDS))
+def test_glb_reader_refuses_malformed_fields_by_name(tmp_path: Path, case: str) -> None:
+    """A field of the wrong type is a GlbError naming the field, what it must be and the fix (no TypeError)."""
+    with_min_max, where, value, words = GLB_BAD_FIELDS[case]
+    nodes = [{"mesh": 0, "children": [1]}, {"mesh": 0, "translation": [0, 1, 0]}]
+    f = write_glb(tmp_path / "a.glb", [([0, 0, 0], [1, 1, 1], 0)], [{"name": "Wood"}], nodes, with_min_max)
+    assert read_glb(f).n_primitives == 2
+    edit_glb_json(f, lambda gltf: _set_in(gltf, where, value))
+    with pytest.raises(GlbError) as exc:
+        read_glb(f)
+    msg = str(exc.value)
+    assert msg.startswith(f"{f}: ") and "Fix: re-export the asset" in msg
+    for w in words:
+        assert w in msg, f"{w!r} not in {msg!r}"
+
+
+def test_glb_reader_takes_integers_beyond_float_range_as_non_finite(tmp_path: Path) -> None:
+    """A min/max entry or a PBR factor of 10**400 is treated like a non-finite one (no OverflowError): the bounds
+    come from the vertices, the factor is unknown."""
+    mats = [{"name": "Wood", "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.8}}]
+    f = write_glb(tmp_path / "a.glb", [([-1, 0, -2], [1, 3, 2], 0)], mats)
+    edit_glb_json(f, lambda gltf: (_set_in(gltf, ["accessors", 0, "min", 0], 10**400),
+                                   _set_in(gltf, ["materials", 0, "pbrMetallicRoughness", "roughnessFactor"], 10**400)))
+    info = read_glb(f)
+    assert info.bounds_min == pytest.approx((-1, 0, -2)) and info.bounds_max == pytest.approx((1, 3, 2))
+    assert [(m.name, m.metallic, m.roughness) for m in info.materials] == [("Wood", 0.0, None)]
 
 
 def test_hssd_hab_dataset_with_generated_glbs(tmp_path: Path) -> None:

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from frame_retrieval.importers._common import shown_number
 from frame_retrieval.limits import InputLimits, check_json_depth
 
 GLB_MAGIC = 0x46546C67  # b"glTF"
@@ -86,6 +87,40 @@ def _fail(
     return GlbError(f"{path}: {problem}. Fix: {fix}.")
 
 
+def _finite(x: int | float) -> bool:
+    """``math.isfinite``, False (not OverflowError) for an integer beyond float64 (``10**400``)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
+def _list(path: Path, d: dict[str, Any], key: str, where: str, what: str) -> list[Any]:
+    """``d[key]`` (``[]`` when absent, null or empty); a GlbError naming ``where.key`` when it is something else."""
+    v = d.get(key) or []
+    if not isinstance(v, list):
+        raise _fail(path, f"{f'{where}.' if where else ''}{key} must be a list of {what}, got {_shown(v)}")
+    return v
+
+
+def _int(path: Path, v: Any, what: str, minimum: int | None = None) -> int:
+    """``int(v)`` of a glTF integer property; a GlbError naming ``what`` when it is not a number, is beyond 64 bits
+    or is below ``minimum``."""
+    try:
+        n: int | None = int(v)
+    except (TypeError, ValueError, OverflowError):
+        n = None
+    if n is None or not -(2**63) <= n < 2**63 or (minimum is not None and n < minimum):
+        at_least = "" if minimum is None else f" >= {minimum}"
+        raise _fail(path, f"{what} must be a 64-bit integer{at_least}, got {_shown(v)}")
+    return n
+
+
+def _shown(v: Any) -> str:
+    """A JSON value for a message, cut short (a huge integer as its number of digits)."""
+    return shown_number(v) if isinstance(v, int) and not isinstance(v, bool) else f"{v!r:.40}"
+
+
 def quat_matrix(q: Sequence[float]) -> np.ndarray:
     """Rotation matrix ``[3, 3]`` of a unit quaternion given as glTF orders it, (x, y, z, w)."""
     x, y, z, w = (float(v) for v in q)
@@ -102,9 +137,9 @@ def quat_matrix(q: Sequence[float]) -> np.ndarray:
 
 def _numbers(v: Any, n: int) -> list[float] | None:
     if isinstance(v, list) and len(v) == n and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
-        out = [float(x) for x in v]
-        if all(math.isfinite(x) for x in out):
-            return out
+        if not all(_finite(x) for x in v):
+            return None
+        return [float(x) for x in v]
     return None
 
 
@@ -154,7 +189,7 @@ def _read_chunks(path: Path, data: bytes) -> tuple[bytes, bytes | None]:
 
 def _positions(path: Path, gltf: dict[str, Any], acc: dict[str, Any], bin_chunk: bytes | None) -> np.ndarray:
     """Vertices ``[n, 3]`` of a float32 VEC3 accessor stored in the GLB's binary chunk."""
-    views = gltf.get("bufferViews") or []
+    views = _list(path, gltf, "bufferViews", "", "buffer views")
     bv_i = acc.get("bufferView")
     if (
         acc.get("componentType") != FLOAT
@@ -167,9 +202,15 @@ def _positions(path: Path, gltf: dict[str, Any], acc: dict[str, Any], bin_chunk:
             path, "a POSITION accessor has no min/max and no float32 VEC3 data in the binary chunk to compute them from"
         )
     bv = views[bv_i]
-    count = int(acc.get("count", 0))
-    stride = int(bv.get("byteStride") or 12)
-    start = int(bv.get("byteOffset", 0)) + int(acc.get("byteOffset", 0))
+    if not isinstance(bv, dict):
+        raise _fail(
+            path, f"bufferViews[{bv_i}] must be a JSON object (buffer, byteOffset, byteLength), got {_shown(bv)}"
+        )
+    count = _int(path, acc.get("count", 0), "a POSITION accessor's count (its number of vertices)", minimum=0)
+    stride = _int(path, bv.get("byteStride") or 12, f"bufferViews[{bv_i}].byteStride")
+    start = _int(path, bv.get("byteOffset", 0), f"bufferViews[{bv_i}].byteOffset") + _int(
+        path, acc.get("byteOffset", 0), "a POSITION accessor's byteOffset"
+    )
     end = start + (count - 1) * stride + 12 if count else start
     if bv.get("buffer", 0) != 0 or start < 0 or stride < 12 or end > len(bin_chunk):
         raise _fail(path, "a POSITION accessor points outside the binary chunk")
@@ -213,10 +254,17 @@ def read_glb(path: str | Path, limits: InputLimits | None = None) -> GlbInfo:
     for mi, m in placements:
         if not 0 <= mi < len(meshes) or not isinstance(meshes[mi], dict):
             raise _fail(p, f"a node draws mesh {mi}, which does not exist")
-        for prim in meshes[mi].get("primitives") or []:
+        for k, prim in enumerate(_list(p, meshes[mi], "primitives", f"meshes[{mi}]", "primitives")):
             if not isinstance(prim, dict):
                 continue
-            ai = (prim.get("attributes") or {}).get("POSITION")
+            attributes = prim.get("attributes") or {}
+            if not isinstance(attributes, dict):
+                raise _fail(
+                    p,
+                    f"meshes[{mi}].primitives[{k}].attributes must be a JSON object (attribute name -> accessor "
+                    f'index, e.g. {{"POSITION": 0}}), got {_shown(attributes)}',
+                )
+            ai = attributes.get("POSITION")
             if not isinstance(ai, int) or not 0 <= ai < len(accessors) or not isinstance(accessors[ai], dict):
                 continue
             acc = accessors[ai]
@@ -227,7 +275,8 @@ def read_glb(path: str | Path, limits: InputLimits | None = None) -> GlbInfo:
             pts.append(local @ m[:3, :3].T + m[:3, 3])
             mat = prim.get("material")
             if isinstance(mat, int) and 0 <= mat < len(materials):
-                weights[mat] = weights.get(mat, 0.0) + float(max(int(acc.get("count", 0) or 0), 1))
+                n_vertices = _int(p, acc.get("count", 0) or 0, "a POSITION accessor's count (its number of vertices)")
+                weights[mat] = weights.get(mat, 0.0) + float(max(n_vertices, 1))
     if not pts:
         raise _fail(p, "has no mesh primitive with vertex positions, so the asset has no size")
     allp = np.concatenate(pts)
@@ -269,9 +318,15 @@ def _placements(p: Path, gltf: dict[str, Any], nodes: list[Any], limits: InputLi
         and 0 <= sc < len(scenes)
         and isinstance(scenes[sc], dict)
     ):
-        roots = [r for r in scenes[sc].get("nodes") or [] if isinstance(r, int)]
+        roots = [r for r in _list(p, scenes[sc], "nodes", f"scenes[{sc}]", "root node indices") if isinstance(r, int)]
     else:
-        children = {c for n in nodes if isinstance(n, dict) for c in n.get("children") or [] if isinstance(c, int)}
+        children = {
+            c
+            for i, n in enumerate(nodes)
+            if isinstance(n, dict)
+            for c in _list(p, n, "children", f"nodes[{i}]", "child node indices")
+            if isinstance(c, int)
+        }
         roots = [i for i in range(len(nodes)) if i not in children]
     stack = [(r, np.eye(4), 0) for r in roots]
     seen = 0
@@ -293,7 +348,8 @@ def _placements(p: Path, gltf: dict[str, Any], nodes: list[Any], limits: InputLi
         mesh = nodes[i].get("mesh")
         if isinstance(mesh, int):
             placements.append((mesh, m))
-        stack.extend((c, m, depth + 1) for c in nodes[i].get("children") or [] if isinstance(c, int))
+        children_i = _list(p, nodes[i], "children", f"nodes[{i}]", "child node indices")
+        stack.extend((c, m, depth + 1) for c in children_i if isinstance(c, int))
     return placements
 
 
@@ -307,7 +363,7 @@ def _material(m: dict[str, Any], weight: float) -> GlbMaterial:
         if textured:
             return None
         v = pbr.get(key, 1.0)
-        if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
+        if isinstance(v, int | float) and not isinstance(v, bool) and _finite(v):
             return min(max(float(v), 0.0), 1.0)
         return None
 
