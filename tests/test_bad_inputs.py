@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pytest
 from tests._fixtures import random_probe_set
+from tests._import_fixtures import edit_glb_json
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
@@ -934,6 +935,10 @@ def _scene_instance(root: Path) -> Path:
     return root / "scenes" / "house_a.scene_instance.json"
 
 
+_SCENE = "scenes/house_a.scene_instance.json"
+_SEM_CFG = "semantics/scenes/house_a.semantic_config.json"
+
+
 HAB_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[str]]] = {
     "no such dataset folder": (lambda env: env["bad"] / "nope", ["no such folder", "scenes/, objects/"], []),
     "a folder without scenes": (lambda env: env["bad"], ["no scenes/*.scene_instance.json"], []),
@@ -961,6 +966,28 @@ HAB_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[st
     "instance without template": (
         lambda env: _hab(env, lambda r: _scene_instance(r).write_text(json.dumps({"object_instances": [{}]}))),
         ["needs a 'template_name'"], []),
+    "articulated instances not a list": (
+        lambda env: _hab(env, _json_edit(_SCENE, lambda d: _set(d, ["articulated_object_instances"], 5))),
+        ["house_a.scene_instance.json: 'articulated_object_instances' must be a list of articulated object "
+         "instances, got int", "Fix: restore the file"], ["--skip-broken"]),
+    "uniform scale beyond the float range": (
+        lambda env: _hab(env, _json_edit(_SCENE, lambda d: _set(d, ["object_instances", 0, "uniform_scale"], 10**400))),
+        ["object_instances[0]", "uniform_scale must be finite numbers"], []),
+    "region annotations not a list": (
+        lambda env: _hab(env, _json_edit(_SEM_CFG, lambda d: _set(d, ["region_annotations"], 2.5))),
+        ["house_a.semantic_config.json: 'region_annotations' must be a list of regions", "got float",
+         "Fix: restore the scene's semantic config, or delete it"], []),
+    "floor height beyond the float range": (
+        lambda env: _hab(env, _json_edit(_SEM_CFG, lambda d: _set(d, ["region_annotations", 0, "floor_height"], 10**400))),
+        ["region_annotations[0].floor_height is non-finite or out of range (a 401-digit integer)",
+         "Fix: give the region's floor_height in metres as a finite number"], []),
+    "extrusion height beyond the float range": (
+        lambda env: _hab(env, _json_edit(_SEM_CFG, lambda d: _set(d, ["region_annotations", 0, "extrusion_height"],
+                                                                  10**400))),
+        ["region_annotations[0].extrusion_height is non-finite or out of range"], []),
+    "GLB with primitives not a list": (
+        lambda env: _hab(env, lambda r: edit_glb_json(_glb_of(r), lambda g: _set(g, ["meshes", 0, "primitives"], 5))),
+        ["aaaa", "meshes[0].primitives must be a list of primitives, got 5", "re-export"], []),
 }
 
 

@@ -42,13 +42,14 @@ from typing import Any
 import numpy as np
 
 from frame_retrieval import attributes as attr_rules
-from frame_retrieval.importers._common import is_number
+from frame_retrieval.importers._common import is_number, shown_number
 from frame_retrieval.importers.glb import GlbError, GlbInfo, box_corners, read_glb
 from frame_retrieval.importers.plain_json import (
     _SCENE_ID_RE,
     ImportReport,
     InputFileError,
     SceneGraphFormatError,
+    _is_finite,
     read_json_file,
     read_text_file,
     write_import,
@@ -204,10 +205,17 @@ def _load_asset(template: str, configs: Mapping[str, Path], limits: InputLimits)
     return _Asset(corners.min(axis=0), corners.max(axis=0), info, glb)
 
 
-def _regions(path: Path, limits: InputLimits) -> list[tuple[Room, np.ndarray, float, float]]:
+def _regions(path: Path, limits: InputLimits, problems: list[str]) -> list[tuple[Room, np.ndarray, float, float]]:
+    """(room, floor polygon ``[n, 2]`` (x, z), floor, top) of each usable region; malformed fields go to ``problems``."""
     doc = read_json_file(path, "semantic config", limits, fix="restore the scene's semantic config, or delete it")
     out: list[tuple[Room, np.ndarray, float, float]] = []
     regions = doc.get("region_annotations") if isinstance(doc, dict) else None
+    if regions and not isinstance(regions, list):
+        problems.append(
+            f"{path.name}: 'region_annotations' must be a list of regions (each with a 'poly_loop'), got "
+            f"{type(regions).__name__}. Fix: restore the scene's semantic config, or delete it"
+        )
+        return out
     for i, r in enumerate(regions or []):
         if not isinstance(r, dict):
             continue
@@ -216,11 +224,26 @@ def _regions(path: Path, limits: InputLimits) -> list[tuple[Room, np.ndarray, fl
         if len(pts) < 3 or any(v is None for v in pts):
             continue
         poly = np.array([[v[0], v[2]] for v in pts if v is not None])
-        floor = float(r["floor_height"]) if is_number(r.get("floor_height")) else -math.inf
-        height = float(r["extrusion_height"]) if is_number(r.get("extrusion_height")) else math.inf
+        where = f"{path.name}: region_annotations[{i}]"
+        floor = _height(r, "floor_height", -math.inf, where, problems)
+        height = _height(r, "extrusion_height", math.inf, where, problems)
         label = str(r.get("label") or r.get("name") or "unknown")
         out.append((Room(f"region_{i}", label), poly, floor, floor + height))
     return out
+
+
+def _height(region: dict[str, Any], key: str, default: float, where: str, problems: list[str]) -> float:
+    """``region[key]`` in metres; ``default`` when it is not a number, or (a problem) non-finite or out of range."""
+    v: Any = region.get(key)
+    if not is_number(v):
+        return default
+    if not _is_finite(v):
+        problems.append(
+            f"{where}.{key} is non-finite or out of range ({shown_number(v)}). "
+            f"Fix: give the region's {key} in metres as a finite number, or leave it out"
+        )
+        return default
+    return float(v)
 
 
 def _inside(poly: np.ndarray, x: float, y: float) -> bool:
@@ -386,11 +409,17 @@ def _read_scene(run: _Import, sid: str) -> Scene | None:
     insts = doc.get("object_instances", [])
     if len(insts) > run.limits.max_elements:
         raise run.limits.refuse("max_elements", f"{spath}: too many object instances", len(insts))
-    n_art = len(doc.get("articulated_object_instances") or [])
-    if n_art:
-        run.skipped["articulated object instance (URDF, not read)"] += n_art
+    arts = doc.get("articulated_object_instances") or []
+    if not isinstance(arts, list):
+        run.problems.append(
+            f"{spath.name}: 'articulated_object_instances' must be a list of articulated object instances, got "
+            f"{type(arts).__name__}. Fix: restore the file from the dataset"
+        )
+        arts = []
+    if arts:
+        run.skipped["articulated object instance (URDF, not read)"] += len(arts)
     sem_cfg = run.root / "semantics" / "scenes" / f"{sid}{SEMANTIC_SUFFIX}"
-    regions = _regions(sem_cfg, run.limits) if sem_cfg.is_file() else []
+    regions = _regions(sem_cfg, run.limits, run.problems) if sem_cfg.is_file() else []
     nodes: list[ObjectNode] = []
     for i, inst in enumerate(insts):
         node = _read_instance(run, i, inst, f"{spath.name}: object_instances[{i}]", regions)
@@ -426,7 +455,7 @@ def _pose(inst: Any, where: str) -> tuple[str, tuple[float, ...], tuple[float, .
     nus = _vec(inst.get("non_uniform_scale", [1, 1, 1]), 3)
     us = inst.get("uniform_scale", 1.0)
     bad = [k for k, v in (("translation", t), ("rotation", q), ("non_uniform_scale", nus)) if v is None]
-    if not is_number(us) or not math.isfinite(float(us)) or float(us) <= 0:
+    if not is_number(us) or not _is_finite(us) or float(us) <= 0:
         bad.append("uniform_scale")
     if q is not None and not any(q):
         bad.append("rotation")
