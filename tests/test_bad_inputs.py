@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pytest
 from tests._fixtures import random_probe_set
+from tests._import_fixtures import edit_glb_json
 from typer.testing import CliRunner
 
 from frame_retrieval.cli.main import app
@@ -829,6 +830,13 @@ SPARK_CASES: dict[str, tuple[Callable[[dict[str, Path]], tuple[Path, list[str]]]
                                      ["entry [0]", "not {\"label\": <int>, \"name\": <text>}"]),
     "label map missing": (lambda env: (_dsg(env, {"nodes": [_DSG_OBJ], "edges": []}),
                                        ["--labels", str(env["bad"] / "nope.json")]), ["nope.json", "does not exist"]),
+    "rotation beyond the float range": (
+        lambda env: (_dsg(env, {"nodes": [_set(json.loads(json.dumps(_DSG_OBJ)), ["attributes", "bounding_box"],
+                                               {"dimensions": [1, 1, 1], "world_P_center": [0, 0, 0],
+                                                "world_R_center": {"w": 1, "x": 0, "y": 10**400, "z": 0}})],
+                                "edges": []}), []),
+        ["none of its 1 object nodes has a usable bounding box", "world_R_center has a non-finite or out-of-range",
+         "quaternion w, x, y, z of finite numbers", "Fix:"]),
 }
 
 
@@ -879,6 +887,18 @@ CGJ_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[st
     "edge without relationship": (
         lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": 3, "object_2_id": 7}}),
         ["relationship: must be a non-empty string"], []),
+    "edge id a list": (
+        lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": [3], "object_2_id": 7, "relationship": "near"}}),
+        ["['edge_0'].object_1_id: must be an object's id (a number or a string), got a JSON list [3]",
+         "Fix: use the 'id' values"], []),
+    "edge id an object": (
+        lambda env: _cg_json(env, edges={"edge_0": {"object_1_id": 3, "object_2_id": {"id": 7},
+                                                    "relationship": "near"}}),
+        ["object_2_id: must be an object's id (a number or a string), got a JSON dict"], []),
+    "bbox_volume beyond the float range": (
+        lambda env: _cg_json(env, lambda d: _set(d, ["object_2", "bbox_volume"], 10**400)),
+        ["object_2.bbox_volume: is non-finite or out of range (a 401-digit integer)",
+         "Fix: give the box volume in cubic metres as a finite number"], []),
     "--captions with an obj_json": (lambda env: _cg_json(env), ["--captions is for pickle maps"],
                                     ["--captions", "CAPTIONS"]),
     "--file and --pkl": (lambda env: _cg_json(env), ["give the map once"], ["--pkl", "PKL"]),
@@ -915,6 +935,10 @@ def _scene_instance(root: Path) -> Path:
     return root / "scenes" / "house_a.scene_instance.json"
 
 
+_SCENE = "scenes/house_a.scene_instance.json"
+_SEM_CFG = "semantics/scenes/house_a.semantic_config.json"
+
+
 HAB_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[str]]] = {
     "no such dataset folder": (lambda env: env["bad"] / "nope", ["no such folder", "scenes/, objects/"], []),
     "a folder without scenes": (lambda env: env["bad"], ["no scenes/*.scene_instance.json"], []),
@@ -942,6 +966,28 @@ HAB_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[st
     "instance without template": (
         lambda env: _hab(env, lambda r: _scene_instance(r).write_text(json.dumps({"object_instances": [{}]}))),
         ["needs a 'template_name'"], []),
+    "articulated instances not a list": (
+        lambda env: _hab(env, _json_edit(_SCENE, lambda d: _set(d, ["articulated_object_instances"], 5))),
+        ["house_a.scene_instance.json: 'articulated_object_instances' must be a list of articulated object "
+         "instances, got int", "Fix: restore the file"], ["--skip-broken"]),
+    "uniform scale beyond the float range": (
+        lambda env: _hab(env, _json_edit(_SCENE, lambda d: _set(d, ["object_instances", 0, "uniform_scale"], 10**400))),
+        ["object_instances[0]", "uniform_scale must be finite numbers"], []),
+    "region annotations not a list": (
+        lambda env: _hab(env, _json_edit(_SEM_CFG, lambda d: _set(d, ["region_annotations"], 2.5))),
+        ["house_a.semantic_config.json: 'region_annotations' must be a list of regions", "got float",
+         "Fix: restore the scene's semantic config, or delete it"], []),
+    "floor height beyond the float range": (
+        lambda env: _hab(env, _json_edit(_SEM_CFG, lambda d: _set(d, ["region_annotations", 0, "floor_height"], 10**400))),
+        ["region_annotations[0].floor_height is non-finite or out of range (a 401-digit integer)",
+         "Fix: give the region's floor_height in metres as a finite number"], []),
+    "extrusion height beyond the float range": (
+        lambda env: _hab(env, _json_edit(_SEM_CFG, lambda d: _set(d, ["region_annotations", 0, "extrusion_height"],
+                                                                  10**400))),
+        ["region_annotations[0].extrusion_height is non-finite or out of range"], []),
+    "GLB with primitives not a list": (
+        lambda env: _hab(env, lambda r: edit_glb_json(_glb_of(r), lambda g: _set(g, ["meshes", 0, "primitives"], 5))),
+        ["aaaa", "meshes[0].primitives must be a list of primitives, got 5", "re-export"], []),
 }
 
 
