@@ -31,12 +31,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from frame_retrieval.bench.harness import BenchConfig, build_resources
+from frame_retrieval.bench.harness import BenchConfig, build_resources, unmet_reason
 from frame_retrieval.bench.metrics import pair_metrics
 from frame_retrieval.bench.results import make_row
 from frame_retrieval.llm import LLMClient, LLMResponseError, LLMTimeoutError
 from frame_retrieval.memory.db import open_reader
-from frame_retrieval.methods.base import TrainingData
+from frame_retrieval.methods.base import TrainingData, unmet_needs
 from frame_retrieval.methods.registry import get_method
 from frame_retrieval.protocol import Protocol
 from frame_retrieval.queries import Decomposition, get_decomposer
@@ -142,8 +142,15 @@ def main(argv: list[str] | None = None) -> int:
         summary: list[dict[str, Any]] = []
         done = 0
         for name in [m.strip() for m in args.methods.split(",") if m.strip()]:
+            method = get_method(name)
+            unmet = unmet_needs(method, scene(rows[0][0].scene_id), set(train.resources) | {"probes"}) if rows else set()
+            if unmet:  # as frame bench does: a skipped entry with the reason, not a crash in fit
+                summary.append({"method": name, "skipped": unmet_reason(unmet)})
+                print(json.dumps(summary[-1]), file=sys.stderr)
+                done = len(summary)
+                continue
             print(f"{name}: fit", file=sys.stderr)
-            method = get_method(name).fit(train)
+            method = method.fit(train)
             if name.startswith("frame-"):
                 summary.append(evaluate(f"{name} (lexicon)", method, rows, protocol, scene, client, lambda: 0))
                 method.decomposer_ = llm_dec  # type: ignore[attr-defined]  # same probes, LLM decomposition
@@ -180,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     print("| method | " + " | ".join(cols) + " |")
     print("| --- |" + " ---: |" * len(cols))
     for s in summary:
-        print(f"| {s['method']} | " + " | ".join(str(s[c]) for c in cols) + " |")
+        cells = [f"skipped: {s['skipped']}"] + [""] * (len(cols) - 1) if "skipped" in s else [str(s[c]) for c in cols]
+        print(f"| {s['method']} | " + " | ".join(cells) + " |")
     return 0
 
 
