@@ -985,6 +985,14 @@ HAB_CASES: dict[str, tuple[Callable[[dict[str, Path]], Path], list[str], list[st
         lambda env: _hab(env, _json_edit(_SEM_CFG, lambda d: _set(d, ["region_annotations", 0, "extrusion_height"],
                                                                   10**400))),
         ["region_annotations[0].extrusion_height is non-finite or out of range"], []),
+    "instance with a mirrored scale": (
+        lambda env: _hab(env, _json_edit(_SCENE, lambda d: _set(d, ["object_instances", 0, "non_uniform_scale"],
+                                                                [1, -1, 1]))),
+        ["object_instances[0]", "non_uniform_scale must be finite numbers", "positive scales"], []),
+    "object config with a zero scale": (
+        lambda env: _hab(env, lambda r: _json_edit(str(next(r.rglob("aaaa*.object_config.json")).relative_to(r)),
+                                                   lambda d: _set(d, ["scale"], [0, 0, 0]))(r)),
+        ["aaaa", "'scale' must be three positive numbers, got [0.0, 0.0, 0.0]", "Fix: correct the object config"], []),
     "GLB with primitives not a list": (
         lambda env: _hab(env, lambda r: edit_glb_json(_glb_of(r), lambda g: _set(g, ["meshes", 0, "primitives"], 5))),
         ["aaaa", "meshes[0].primitives must be a list of primitives, got 5", "re-export"], []),

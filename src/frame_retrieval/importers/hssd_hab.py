@@ -197,6 +197,8 @@ def _load_asset(template: str, configs: Mapping[str, Path], limits: InputLimits)
     up = _vec(cfg.get("up"), 3) or DEFAULT_UP
     front = _vec(cfg.get("front"), 3) or DEFAULT_FRONT
     scale = _vec(cfg.get("scale"), 3) or (1.0, 1.0, 1.0)
+    if min(scale) <= 0:
+        return f"{cfg_path.name}: 'scale' must be three positive numbers, got {list(scale)}. Fix: correct the object config"
     try:
         rot = frame_change(up, front)
     except ValueError as exc:
@@ -459,6 +461,8 @@ def _pose(inst: Any, where: str) -> tuple[str, tuple[float, ...], tuple[float, .
         bad.append("uniform_scale")
     if q is not None and not any(q):
         bad.append("rotation")
+    if nus is not None and "non_uniform_scale" not in bad and min(nus) <= 0:  # a flat or mirrored box has no size
+        bad.append("non_uniform_scale")
     if bad or t is None or q is None or nus is None:
         return (
             f"{where} ({template}): {', '.join(bad)} must be finite numbers (translation [x, y, z], "
