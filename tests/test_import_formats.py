@@ -273,6 +273,20 @@ def test_glb_reader_takes_integers_beyond_float_range_as_non_finite(tmp_path: Pa
     assert [(m.name, m.metallic, m.roughness) for m in info.materials] == [("Wood", 0.0, None)]
 
 
+def test_hssd_hab_region_without_heights_holds_the_objects_inside_its_floor_polygon(tmp_path: Path) -> None:
+    """A region with neither floor_height nor extrusion_height bounds nothing vertically (its top was -inf + inf =
+    NaN before, so it held no object)."""
+    ds = build_hssd_hab(tmp_path / "hab")
+    cfg = ds / "semantics" / "scenes" / "house_a.semantic_config.json"
+    doc = json.loads(cfg.read_text())
+    for region in doc["region_annotations"]:
+        region.pop("floor_height"), region.pop("extrusion_height")
+    cfg.write_text(json.dumps(doc))
+    _run(["import", "hssd-hab", "--dataset", str(ds), "--out", str(tmp_path / "m"), "--text-encoder", ENC])
+    scene = _scene(tmp_path / "m", "house_a")
+    assert [o.room for o in scene.objects] == ["region_0", None, "region_0", "region_0"]  # as with heights
+
+
 def test_hssd_hab_dataset_with_generated_glbs(tmp_path: Path) -> None:
     ds = build_hssd_hab(tmp_path / "hab")
     caps = tmp_path / "caps.json"

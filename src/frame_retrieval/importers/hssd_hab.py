@@ -230,7 +230,8 @@ def _regions(path: Path, limits: InputLimits, problems: list[str]) -> list[tuple
         floor = _height(r, "floor_height", -math.inf, where, problems)
         height = _height(r, "extrusion_height", math.inf, where, problems)
         label = str(r.get("label") or r.get("name") or "unknown")
-        out.append((Room(f"region_{i}", label), poly, floor, floor + height))
+        top = floor + height if math.isfinite(floor) else math.inf  # no floor given: no vertical bound (-inf + inf)
+        out.append((Room(f"region_{i}", label), poly, floor, top))
     return out
 
 
