@@ -25,6 +25,7 @@ import contextlib
 import dataclasses
 import json
 import random
+import signal
 import statistics
 import sys
 import time
@@ -91,7 +92,12 @@ def evaluate(label: str, method: Any, rows: list[tuple[Any, str]], protocol: Pro
     }
 
 
+def _exit_on_sigterm(signum: int, _frame: Any) -> None:
+    raise SystemExit(128 + signum)  # unwinds the ExitStack, so a server started with --serve-smollm2 is stopped
+
+
 def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--protocol", required=True, help="a protocol folder (a k-fold protocol's foldK folder works)")
     ap.add_argument("--pairs", type=int, default=200)
