@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
-from frame_retrieval.importers.plain_json import _SCENE_ID_RE
+from frame_retrieval.importers.plain_json import _SCENE_ID_RE, derive_labels
+from frame_retrieval.memory.model import ObjectNode
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.\-]+")
 _SUFFIXES = (".pkl.gz", ".json.gz", ".json", ".pkl", ".gz")
@@ -47,3 +49,28 @@ def shown_number(x: int | float) -> str:
 
 
 __all__ = ["check_scene_id", "default_scene_id", "is_number", "shown_number"]
+
+
+def detection_node(
+    scene_id: str,
+    object_id: str,
+    category: str,
+    center: tuple[float, float, float],
+    size: tuple[float, float, float],
+    caption: str,
+    short_caption: str,
+    extra: dict[str, Any],
+) -> ObjectNode:
+    """The node of a detected object (a mapping system's tag, box and caption; no asset, materials unknown): labels
+    from the category and size (:func:`~frame_retrieval.importers.plain_json.derive_labels`), never from captions."""
+    return ObjectNode(
+        object_id=object_id,
+        asset_id=f"{scene_id}:{object_id}",
+        category=category,
+        labels=derive_labels(category, size, None, None, asset_id=object_id),
+        center=center,
+        size=size,
+        caption=caption,
+        short_caption=short_caption,
+        extra=extra,
+    )

@@ -33,7 +33,8 @@ from typing import Any, Literal
 import numpy as np
 
 from frame_retrieval.importers import _restricted_pickle
-from frame_retrieval.importers.plain_json import _SCENE_ID_RE, ImportReport, derive_labels, read_json_file, write_import
+from frame_retrieval.importers._common import detection_node
+from frame_retrieval.importers.plain_json import _SCENE_ID_RE, ImportReport, read_json_file, write_import
 from frame_retrieval.limits import InputLimits
 from frame_retrieval.memory.model import ObjectNode, Scene
 
@@ -322,18 +323,7 @@ def _read_object(
         if isinstance(v, int | np.integer) and not isinstance(v, bool):
             extra[key] = int(v)
     extra["geometry"] = geometry
-    node = ObjectNode(
-        object_id=oid,
-        asset_id=f"{scene_id}:{oid}",
-        category=category,
-        labels=derive_labels(category, size, None, None, asset_id=oid),
-        center=center,
-        size=size,
-        caption=caption,
-        short_caption=short,
-        extra=extra,
-    )
-    return node, vis, tft
+    return detection_node(scene_id, oid, category, center, size, caption, short, extra), vis, tft
 
 
 def _add_feature_arrays(

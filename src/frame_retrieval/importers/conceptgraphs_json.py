@@ -28,13 +28,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from frame_retrieval.importers._common import check_scene_id, default_scene_id, is_number, shown_number
+from frame_retrieval.importers._common import check_scene_id, default_scene_id, detection_node, is_number, shown_number
 from frame_retrieval.importers.plain_json import (
     ImportReport,
     SceneGraphFormatError,
     _Checker,
     _is_finite,
-    derive_labels,
     read_json_file,
     write_import,
 )
@@ -178,19 +177,7 @@ def _read_objects(
             )
         elif is_number(vol):
             extra["bbox_volume"] = float(vol)
-        nodes.append(
-            ObjectNode(
-                object_id=key,
-                asset_id=f"{sid}:{key}",
-                category=tag,
-                labels=derive_labels(tag, size, None, None, asset_id=key),
-                center=center,
-                size=size,
-                caption=caption,
-                short_caption=tag,
-                extra=extra,
-            )
-        )
+        nodes.append(detection_node(sid, key, tag, center, size, caption, tag, extra))
     return nodes, by_cg_id, other_fields, no_caption
 
 
